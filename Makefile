@@ -1,0 +1,70 @@
+# fluidsurf: set-up, build, demo and tests on Debian 12.
+#
+#   make demo    install what is missing, build what is stale, run the default demo
+#   make test    the same, then the C++ (ctest) and Python (pytest) test suites
+#
+# Debian packages are installed with apt-get (as root, or through sudo). The project
+# lives in a venv of /usr/bin/python3 that sees the Debian packages (.venv); pip builds
+# the C++ module offline with CMake (setup.py). Every step is skipped when up to date.
+
+SHELL := /bin/bash
+PYTHON_SYSTEM := /usr/bin/python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMPS := .stamps
+CPP_BUILD := build/cpp
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+
+APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-h5py \
+	python3-matplotlib python3-scipy python3-pytest python3-venv python3-pip \
+	python3-setuptools python3-wheel python3-pybind11 pybind11-dev libeigen3-dev \
+	libgtest-dev cmake g++ make openmpi-bin git
+
+CPP_SOURCES := CMakeLists.txt $(shell find geometry_cpp -type f 2>/dev/null)
+
+# Sections of the test suite: run one with `make test PYTEST_ARGS="-k curvature"`.
+PYTEST_ARGS ?=
+
+.PHONY: demo test deps install cpp-test pytest bench clean
+
+demo: install
+	$(VENV)/bin/fluidsurf surface perturbed-sphere --h 0.0468
+
+test: install cpp-test pytest
+
+deps:
+	@missing=$$(for p in $(APT_PACKAGES); do \
+		dpkg-query -W -f='$${db:Status-Abbrev}' $$p 2>/dev/null | grep -q '^ii' || echo $$p; \
+	done); \
+	if [ -n "$$missing" ]; then \
+		echo "fluidsurf: installing Debian packages:" $$missing; \
+		if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+		$$SUDO apt-get update -q && \
+		DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q --no-install-recommends $$missing; \
+	fi
+
+$(PY): | deps
+	$(PYTHON_SYSTEM) -m venv --system-site-packages $(VENV)
+
+$(STAMPS)/install: $(PY) pyproject.toml setup.py $(CPP_SOURCES) | deps
+	$(PY) -m pip install --quiet --no-build-isolation --no-deps --no-index -e .
+	@mkdir -p $(STAMPS) && touch $@
+
+install: deps $(STAMPS)/install
+
+$(CPP_BUILD)/CMakeCache.txt: CMakeLists.txt geometry_cpp/CMakeLists.txt | deps
+	cmake -S . -B $(CPP_BUILD) -DCMAKE_BUILD_TYPE=Release -DFLUIDSURF_BUILD_TESTS=ON \
+		-DFLUIDSURF_BUILD_MODULE=OFF
+
+cpp-test: $(CPP_BUILD)/CMakeCache.txt
+	cmake --build $(CPP_BUILD) -j $(JOBS)
+	cd $(CPP_BUILD) && ctest --output-on-failure
+
+pytest: install
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+bench: install
+	$(PY) bench/geometry_update.py
+
+clean:
+	rm -rf build $(STAMPS) fluidsurf/_geometry*.so *.egg-info

@@ -1,0 +1,1 @@
+"""fluidsurf.forms: the UFL forms of the scheme, one module per equation."""

@@ -1,0 +1,110 @@
+"""The `fluidsurf` command line.
+
+    fluidsurf surface KIND|FILE [--h H] [shape parameters] [--normals SOURCE]
+                                [--out FILE] [--json]
+
+Under MPI (mpirun -n N fluidsurf ...) every rank computes, rank 0 prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import warnings
+
+from fluidsurf.solver.errors import InputError, SurfaceError
+
+SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere")
+
+
+def _quiet_logging() -> None:
+    # FFCx logs every JIT compile at INFO through the root logger.
+    logging.getLogger().setLevel(logging.WARNING)
+    for name in ("ffcx", "UFL", "FFCX", "ufl"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
+def _surface_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "surface", help="build or read a surface and report its geometry",
+        description="Build a gmsh surface (sphere | ellipsoid | torus | perturbed-sphere) "
+        "or read a closed triangulated surface file, and report mesh statistics and, "
+        "where the exact shape is known, the errors of the normal, H and K.")
+    parser.add_argument("surface", help="sphere | ellipsoid | torus | perturbed-sphere | FILE")
+    parser.add_argument("--h", type=float, default=0.1, help="target edge length (default 0.1)")
+    parser.add_argument("--radius", type=float, default=1.0, help="sphere radius (default 1)")
+    parser.add_argument("--a", type=float, default=1.0, help="ellipsoid semi-axis x (default 1)")
+    parser.add_argument("--b", type=float, default=0.8, help="ellipsoid semi-axis y (default 0.8)")
+    parser.add_argument("--c", type=float, default=0.6, help="ellipsoid semi-axis z (default 0.6)")
+    parser.add_argument("--R", type=float, default=1.0, help="torus major radius (default 1)")
+    parser.add_argument("--r", type=float, default=0.4, help="torus tube radius (default 0.4)")
+    parser.add_argument("--r0", type=float, default=0.4,
+                        help="perturbed sphere amplitude, r = 1 + r0 cos(phi) sin(3 theta) "
+                        "(default 0.4)")
+    parser.add_argument("--normals", default="auto",
+                        help="initial normal source: auto | exact | gmsh | mesh-angle | "
+                        "mesh-area (default auto)")
+    parser.add_argument("--out", help="write the surface with nu, H, K (.xdmf, .pvd, .vtu, "
+                        ".msh, .obj, .stl, ...)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(handler=_run_surface)
+
+
+def _run_surface(args) -> int:
+    from mpi4py import MPI
+
+    from fluidsurf.solver.surfaces import SurfaceSpec
+
+    comm = MPI.COMM_WORLD
+    kind, path = (args.surface, None) if args.surface in SURFACE_KINDS else ("file", args.surface)
+    spec = SurfaceSpec(kind=kind, path=path, h=args.h, radius=args.radius, a=args.a, b=args.b,
+                       c=args.c, R=args.R, r=args.r, r0=args.r0, normals=args.normals)
+    if args.out:
+        from fluidsurf.solver.output import check_output_path
+
+        check_output_path(args.out)
+
+    from fluidsurf.solver.surface_report import format_report, surface_report
+    from fluidsurf.solver.surfaces import create_surface
+
+    surface = create_surface(spec, comm)
+    report = surface_report(surface)
+    if args.out:
+        from fluidsurf.solver.output import write_surface
+
+        curvature = surface.vertex_geometry.curvature(surface.normals)
+        write_surface(args.out, surface, {"nu": surface.normals, "H": curvature.mean,
+                                          "K": curvature.gauss})
+    if comm.rank == 0:
+        print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fluidsurf", description="Fluid deformable surfaces: surface Navier-Stokes "
+        "with Helfrich bending on evolving triangulated surfaces.")
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    _surface_parser(subparsers)
+    return parser
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:
+    return f"fluidsurf: warning: {message}\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    _quiet_logging()
+    warnings.formatwarning = _format_warning
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except (InputError, SurfaceError) as error:
+        print(f"fluidsurf: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Writing surfaces and fields: dolfinx writers in parallel, meshio formats via rank 0."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+from dolfinx import fem, io
+
+from fluidsurf.solver.errors import InputError
+from fluidsurf.solver.surfaces import Surface
+
+DOLFINX_SUFFIXES = (".xdmf", ".pvd")
+MESHIO_SUFFIXES = (".vtu", ".vtk", ".msh", ".obj", ".off", ".ply", ".stl")
+
+
+def check_output_path(path: str) -> pathlib.Path:
+    """Reject an output path whose format fluidsurf cannot write, before any work."""
+    target = pathlib.Path(path)
+    if target.suffix not in DOLFINX_SUFFIXES + MESHIO_SUFFIXES:
+        raise InputError(f"--out {path}: unknown format {target.suffix!r}; allowed "
+                         + ", ".join(DOLFINX_SUFFIXES + MESHIO_SUFFIXES))
+    if not target.parent.exists():
+        raise InputError(f"--out {path}: folder {target.parent} does not exist")
+    return target
+
+
+def vertex_functions(surface: Surface, fields: dict[str, np.ndarray]) -> list[fem.Function]:
+    """P1 functions (scalar or 3-vector) holding the given vertex fields in dof order."""
+    mesh = surface.mesh
+    functions = []
+    for name, values in fields.items():
+        values = np.asarray(values)
+        if values.ndim == 1:
+            space = surface.vertex_geometry.scalar_space
+        else:
+            space = fem.VectorFunctionSpace(mesh, ("Lagrange", 1), dim=values.shape[1])
+        function = fem.Function(space, name=name)
+        function.x.array[: values.size] = values.ravel()
+        function.x.scatter_forward()
+        functions.append(function)
+    return functions
+
+
+def write_surface(path: str, surface: Surface, fields: dict[str, np.ndarray]) -> None:
+    """Write the surface with vertex fields; collective on the surface's communicator."""
+    target = check_output_path(path)
+    mesh = surface.mesh
+    if target.suffix in DOLFINX_SUFFIXES:
+        functions = vertex_functions(surface, fields)
+        if target.suffix == ".xdmf":
+            with io.XDMFFile(mesh.comm, str(target), "w") as file:
+                file.write_mesh(mesh)
+                for function in functions:
+                    file.write_function(function)
+        else:
+            with io.VTKFile(mesh.comm, str(target), "w") as file:
+                file.write_function(functions, 0.0)
+        return
+    from fluidsurf.solver.surface_report import gather_vertex_data
+
+    gathered = gather_vertex_data(surface, fields)
+    if gathered is None:
+        return
+    import meshio
+
+    x, cells, values = gathered
+    meshio.write(str(target), meshio.Mesh(x, [("triangle", cells)], point_data=values))

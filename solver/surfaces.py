@@ -1,0 +1,414 @@
+"""Initial surfaces: gmsh builders, a file loader, validation, dolfinx manifold meshes.
+
+Everything that builds or reads a triangulation runs on rank 0 and produces plain
+arrays (x, cells, optional vertex normals). These are validated by the C++
+`check_surface` *before* dolfinx sees them (dolfinx hangs on out-of-range indices and
+accepts NaNs, degenerate and non-manifold triangles), inward-oriented surfaces are
+flipped with a warning, and only then is the mesh distributed with
+`dolfinx.mesh.create_mesh`. A failure on rank 0 is broadcast, so every rank raises
+the same error instead of waiting in a collective call.
+
+Normal sources:
+    exact       the closed form of the shape (solver/exact.py);
+    gmsh        gmsh's CAD normal at each node (`gmsh.model.getNormal`);
+    mesh-angle  angle-weighted vertex normals of the triangulation;
+    mesh-area   area-weighted vertex normals of the triangulation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import pathlib
+import warnings
+
+import numpy as np
+import ufl
+from dolfinx import mesh as dmesh
+from mpi4py import MPI
+
+from fluidsurf import geometry
+from fluidsurf.solver import exact
+from fluidsurf.solver.errors import InputError, SurfaceError
+from fluidsurf.solver.vertex_geometry import VertexGeometry
+
+log = logging.getLogger(__name__)
+
+KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "file")
+NORMAL_SOURCES = ("auto", "exact", "gmsh", "mesh-angle", "mesh-area")
+# What "auto" resolves to: the CAD normal where gmsh has the CAD surface, the closed
+# form for the radially mapped perturbed sphere (gmsh only knows the unit sphere), and
+# the triangulation's own normal for a file.
+AUTO_NORMAL_SOURCE = {"sphere": "gmsh", "ellipsoid": "gmsh", "torus": "gmsh",
+                      "perturbed-sphere": "exact", "file": "mesh-angle"}
+
+
+def _require(condition: bool, key: str, value, allowed: str) -> None:
+    if not condition:
+        raise InputError(f"surface.{key} = {value!r} is out of range: allowed {allowed}")
+
+
+@dataclasses.dataclass(frozen=True)
+class SurfaceSpec:
+    """What surface to build, validated on construction.
+
+    Attributes:
+        kind: sphere | ellipsoid | torus | perturbed-sphere | file.
+        h: target edge length of the gmsh mesh (on the unit sphere for the perturbed
+            sphere, which is then mapped radially), 0 < h <= the shape's smallest
+            length / 2.
+        radius: sphere radius R > 0.
+        a, b, c: ellipsoid semi-axes along x, y, z, all > 0.
+        R, r: torus major and tube radius, 0 < r < R.
+        r0: perturbation of r = 1 + r0 cos(phi) sin(3 theta), |r0| < 1 (r > 0).
+        path: surface file for kind = "file" (.msh via gmsh, anything meshio reads).
+        normals: initial normal source, one of NORMAL_SOURCES ("auto" picks per kind).
+    """
+
+    kind: str = "sphere"
+    h: float = 0.1
+    radius: float = 1.0
+    a: float = 1.0
+    b: float = 0.8
+    c: float = 0.6
+    R: float = 1.0
+    r: float = 0.4
+    r0: float = 0.4
+    path: str | None = None
+    normals: str = "auto"
+
+    def __post_init__(self):
+        _require(self.kind in KINDS, "kind", self.kind, " | ".join(KINDS))
+        _require(self.normals in NORMAL_SOURCES, "normals", self.normals,
+                 " | ".join(NORMAL_SOURCES))
+        for key in ("h", "radius", "a", "b", "c", "R", "r", "r0"):
+            value = getattr(self, key)
+            _require(isinstance(value, (int, float)) and math.isfinite(value), key, value,
+                     "a finite number")
+        if self.kind == "file":
+            _require(self.path is not None, "path", self.path, "a surface file path")
+            _require(self.normals in ("auto", "mesh-angle", "mesh-area"), "normals",
+                     self.normals, "auto | mesh-angle | mesh-area for a file")
+            return
+        _require(self.h > 0, "h", self.h, "h > 0")
+        if self.kind == "sphere":
+            _require(self.radius > 0, "radius", self.radius, "radius > 0")
+            _require(self.h <= self.radius / 2, "h", self.h, f"0 < h <= radius/2 = {self.radius / 2}")
+        elif self.kind == "ellipsoid":
+            for key in ("a", "b", "c"):
+                _require(getattr(self, key) > 0, key, getattr(self, key), f"{key} > 0")
+            smallest = min(self.a, self.b, self.c)
+            _require(self.h <= smallest / 2, "h", self.h, f"0 < h <= min(a, b, c)/2 = {smallest / 2}")
+        elif self.kind == "torus":
+            _require(self.R > 0, "R", self.R, "R > 0")
+            _require(0 < self.r < self.R, "r", self.r, f"0 < r < R = {self.R}")
+            _require(self.h <= self.r / 2, "h", self.h, f"0 < h <= r/2 = {self.r / 2}")
+        elif self.kind == "perturbed-sphere":
+            _require(abs(self.r0) < 1, "r0", self.r0,
+                     "-1 < r0 < 1 (the radius 1 + r0 cos(phi) sin(3 theta) must stay positive)")
+            _require(self.h <= 0.5, "h", self.h, "0 < h <= 0.5")
+        if self.normals == "gmsh":
+            _require(self.kind in ("sphere", "ellipsoid", "torus"), "normals", self.normals,
+                     "gmsh normals only for sphere | ellipsoid | torus")
+        if self.normals == "exact":
+            _require(self.kind != "file", "normals", self.normals, "no exact normal for a file")
+
+    @property
+    def normal_source(self) -> str:
+        return AUTO_NORMAL_SOURCE[self.kind] if self.normals == "auto" else self.normals
+
+    @property
+    def exact_shape(self) -> exact.ExactShape | None:
+        """The closed form of the shape, where one is known."""
+        if self.kind == "sphere":
+            return exact.Sphere(self.radius)
+        if self.kind == "ellipsoid":
+            return exact.Ellipsoid(self.a, self.b, self.c)
+        if self.kind == "torus":
+            return exact.Torus(self.R, self.r)
+        if self.kind == "perturbed-sphere":
+            return exact.PerturbedSphere(self.r0)
+        return None
+
+    @property
+    def source(self) -> str:
+        """A name for messages: the file path or the kind with its parameters."""
+        return self.path if self.kind == "file" else self.kind
+
+
+@dataclasses.dataclass
+class RawSurface:
+    """A triangulation on rank 0 before dolfinx: x (n, 3), cells (m, 3), normals or None."""
+
+    x: np.ndarray
+    cells: np.ndarray
+    normals: np.ndarray | None
+    check: geometry.SurfaceCheck | None = None
+
+
+# -- gmsh ---------------------------------------------------------------------------
+
+
+class _GmshSession:
+    """gmsh initialised quietly for one build, finalised whatever happens."""
+
+    def __enter__(self):
+        import gmsh
+
+        gmsh.initialize()
+        gmsh.option.setNumber("General.Terminal", 0)
+        return gmsh
+
+    def __exit__(self, *exc):
+        import gmsh
+
+        gmsh.finalize()
+        return False
+
+
+def _mesh_cad_surface(gmsh, h: float) -> None:
+    gmsh.model.occ.synchronize()
+    gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    # Curvature-based sizing overrides h; it would spoil convergence studies.
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)
+    gmsh.model.mesh.generate(2)
+
+
+def _gmsh_triangles(gmsh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All nodes and triangles of the current gmsh model: (tags, x, cells)."""
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    tags = np.asarray(tags, dtype=np.int64)
+    x = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
+    element_types, _, element_nodes = gmsh.model.mesh.getElements(dim=2)
+    unsupported = [t for t in element_types if t != 2]
+    if unsupported:
+        names = [gmsh.model.mesh.getElementProperties(t)[0] for t in unsupported]
+        raise SurfaceError(f"only triangles are supported, the mesh also has {names}")
+    if not len(element_types):
+        raise SurfaceError("the mesh has no triangles")
+    node_tags = np.asarray(element_nodes[0], dtype=np.int64)
+    index_of_tag = np.full(tags.max() + 1, -1, dtype=np.int64)
+    index_of_tag[tags] = np.arange(len(tags))
+    cells = index_of_tag[node_tags].reshape(-1, 3)
+    return tags, x, cells
+
+
+def _gmsh_node_normals(gmsh, tags: np.ndarray) -> np.ndarray:
+    """gmsh's CAD normal at every node, evaluated on the node's parametric coordinates.
+
+    Nodes on a degenerate edge of the parametrisation (the poles of an OCC sphere or
+    ellipsoid) give a wrong normal there, so parametric coordinates are moved into the
+    interior of the parameter box by 1e-9 of its size; the normal is continuous, so
+    the error is of that size.
+    """
+    index_of_tag = np.full(tags.max() + 1, -1, dtype=np.int64)
+    index_of_tag[tags] = np.arange(len(tags))
+    normals = np.full((len(tags), 3), np.nan)
+    for dim, surface in gmsh.model.getEntities(2):
+        node_tags, _, parametric = gmsh.model.mesh.getNodes(
+            dim, surface, includeBoundary=True, returnParametricCoord=True)
+        uv = np.asarray(parametric, dtype=np.float64).reshape(-1, 2)
+        lower, upper = (np.asarray(b) for b in gmsh.model.getParametrizationBounds(dim, surface))
+        margin = 1e-9 * (upper - lower)
+        uv = np.clip(uv, lower + margin, upper - margin)
+        values = np.asarray(gmsh.model.getNormal(surface, uv.ravel())).reshape(-1, 3)
+        normals[index_of_tag[np.asarray(node_tags, dtype=np.int64)]] = values
+    if not np.all(np.isfinite(normals)):
+        raise SurfaceError("gmsh gave no normal for some nodes")
+    return normals
+
+
+def build_gmsh_surface(spec: SurfaceSpec) -> RawSurface:
+    """Mesh the spec's shape with gmsh (rank 0 only)."""
+    with _GmshSession() as gmsh:
+        gmsh.model.add(spec.kind)
+        occ = gmsh.model.occ
+        if spec.kind == "sphere":
+            occ.addSphere(0, 0, 0, spec.radius)
+        elif spec.kind == "ellipsoid":
+            ball = occ.addSphere(0, 0, 0, 1.0)
+            occ.dilate([(3, ball)], 0, 0, 0, spec.a, spec.b, spec.c)
+        elif spec.kind == "torus":
+            occ.addTorus(0, 0, 0, spec.R, spec.r)
+        elif spec.kind == "perturbed-sphere":
+            occ.addSphere(0, 0, 0, 1.0)
+        _mesh_cad_surface(gmsh, spec.h)
+        tags, x, cells = _gmsh_triangles(gmsh)
+        normals = _gmsh_node_normals(gmsh, tags) if spec.normal_source == "gmsh" else None
+    if spec.kind == "perturbed-sphere":
+        direction = x / np.linalg.norm(x, axis=1)[:, None]
+        x = exact.PerturbedSphere(spec.r0).radius(direction)[:, None] * direction
+    return RawSurface(x=x, cells=cells, normals=normals)
+
+
+# -- files --------------------------------------------------------------------------
+
+
+def read_surface_file(path: str) -> RawSurface:
+    """Read a closed triangulated surface: .msh through gmsh, other formats by meshio."""
+    file = pathlib.Path(path)
+    if not file.is_file():
+        raise SurfaceError(f"{path}: no such file")
+    try:
+        if file.suffix == ".msh":
+            with _GmshSession() as gmsh:
+                gmsh.merge(str(file))
+                _, x, cells = _gmsh_triangles(gmsh)
+        else:
+            import meshio
+
+            data = meshio.read(str(file))
+            blocks = [block.data for block in data.cells if block.type == "triangle"]
+            others = sorted({block.type for block in data.cells} - {"triangle", "vertex", "line"})
+            if others:
+                raise SurfaceError(f"only triangles are supported, the file also has {others}")
+            if not blocks:
+                raise SurfaceError("the file has no triangles")
+            x = np.asarray(data.points, dtype=np.float64)
+            cells = np.concatenate(blocks).astype(np.int64)
+    except SurfaceError as error:
+        raise SurfaceError(f"{path}: {error}") from None
+    except Exception as error:  # readers raise anything from KeyError to ReadError
+        raise SurfaceError(f"{path}: cannot read it as a surface mesh ({error})") from None
+    if x.ndim != 2 or x.shape[1] not in (2, 3):
+        raise SurfaceError(f"{path}: points have shape {x.shape}, expected (n, 3)")
+    if x.shape[1] == 2:
+        raise SurfaceError(f"{path}: the points are planar (2 coordinates); a closed "
+                           "surface in R^3 needs 3")
+    return RawSurface(x=x, cells=cells, normals=None)
+
+
+def _merge_coincident_vertices(raw: RawSurface, source: str) -> RawSurface:
+    """Merge vertices at identical positions (STL-like files repeat them per triangle)."""
+    if not np.all(np.isfinite(raw.x)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(raw.x), axis=1))[0])
+        raise SurfaceError(f"{source}: vertex {bad} has non-finite coordinates {raw.x[bad]}")
+    unique, inverse = np.unique(raw.x, axis=0, return_inverse=True)
+    if len(unique) == len(raw.x):
+        return raw
+    cells = raw.cells
+    if cells.size and (cells.min() >= 0 and cells.max() < len(raw.x)):
+        cells = inverse.reshape(-1)[cells]
+    warnings.warn(f"{source}: merged {len(raw.x) - len(unique)} vertices at coincident "
+                  "positions", stacklevel=3)
+    return RawSurface(x=unique, cells=cells, normals=None)
+
+
+def validate_surface(raw: RawSurface, source: str) -> RawSurface:
+    """Check a triangulation before dolfinx; flip inward ones, drop unused vertices.
+
+    Raises:
+        SurfaceError: naming the source and the first problem found (index out of
+            range, non-finite coordinates, degenerate or duplicate triangles, open,
+            non-manifold or inconsistently oriented surfaces).
+    """
+    cells = np.asarray(raw.cells)
+    if cells.ndim != 2 or cells.shape[1] != 3:
+        raise SurfaceError(f"{source}: cells have shape {cells.shape}, expected (m, 3)")
+    too_large = np.iinfo(np.int32).max
+    if cells.size and (cells.max() > too_large or cells.min() < -too_large):
+        bad = int(np.flatnonzero(np.any((cells > too_large) | (cells < -too_large), axis=1))[0])
+        raise SurfaceError(f"{source}: cell {bad} has vertex index {cells[bad].tolist()} out "
+                           f"of range [0, {len(raw.x) - 1}]")
+    x = np.ascontiguousarray(raw.x, dtype=np.float64)
+    cells = np.ascontiguousarray(cells, dtype=np.int32)
+    check = geometry.check_surface(x, cells)
+    if not check.ok:
+        raise SurfaceError(f"{source}: {check.message}")
+    normals = raw.normals
+    if check.n_unreferenced_vertices:
+        used = np.zeros(len(x), dtype=bool)
+        used[cells.ravel()] = True
+        renumber = np.cumsum(used) - 1
+        warnings.warn(f"{source}: dropped {check.n_unreferenced_vertices} vertices that no "
+                      "triangle uses", stacklevel=2)
+        x, cells = np.ascontiguousarray(x[used]), np.ascontiguousarray(renumber[cells], np.int32)
+        normals = None if normals is None else normals[used]
+    if check.inward:
+        warnings.warn(f"{source}: the triangles are oriented inward (enclosed volume "
+                      f"{check.signed_volume:.6g} < 0); flipped them", stacklevel=2)
+        cells = np.ascontiguousarray(cells[:, ::-1])
+    if normals is not None:
+        mesh_normals = geometry.vertex_normals(x, cells, "angle")
+        if np.mean(np.sum(mesh_normals * normals, axis=1)) < 0:
+            normals = -normals
+    return RawSurface(x=x, cells=cells, normals=normals, check=check)
+
+
+def build_raw_surface(spec: SurfaceSpec) -> RawSurface:
+    """Build or read the spec's triangulation and validate it (rank 0 only)."""
+    if spec.kind == "file":
+        raw = _merge_coincident_vertices(read_surface_file(spec.path), spec.source)
+    else:
+        raw = build_gmsh_surface(spec)
+    return validate_surface(raw, spec.source)
+
+
+# -- dolfinx ------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Surface:
+    """A dolfinx manifold mesh with its vertex geometry and initial vertex normals.
+
+    Attributes:
+        spec: what was built.
+        mesh: the dolfinx mesh (triangles in R^3), serial or distributed.
+        vertex_geometry: the C++ kernels on this mesh (P1 dof order).
+        normals: initial unit vertex normals (n_local, 3) in P1 dof order.
+        normal_source: where the normals came from (exact | gmsh | mesh-angle | mesh-area).
+        exact_shape: the closed form, or None.
+    """
+
+    spec: SurfaceSpec
+    mesh: object
+    vertex_geometry: VertexGeometry
+    normals: np.ndarray
+    normal_source: str
+    exact_shape: exact.ExactShape | None
+
+
+def surface_domain() -> ufl.Mesh:
+    """The UFL domain of a P1 triangle mesh in R^3 (geometric dimension 3)."""
+    return ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell("triangle", geometric_dimension=3), 1))
+
+
+def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surface:
+    """Build the spec's surface on rank 0 and distribute it as a dolfinx mesh.
+
+    Raises:
+        SurfaceError / InputError: on every rank, if rank 0 found a problem.
+    """
+    raw, failure = None, None
+    if comm.rank == 0:
+        try:
+            raw = build_raw_surface(spec)
+        except (SurfaceError, InputError) as error:
+            failure = error
+    failure = comm.bcast(failure, root=0)
+    if failure is not None:
+        raise failure
+
+    if comm.rank == 0:
+        cells, x = raw.cells.astype(np.int64), raw.x
+    else:
+        cells, x = np.empty((0, 3), dtype=np.int64), np.empty((0, 3), dtype=np.float64)
+    mesh = dmesh.create_mesh(comm, cells, x, surface_domain(), ghost_mode=dmesh.GhostMode.none)
+    vertex_geometry = VertexGeometry(mesh)
+
+    source = spec.normal_source
+    if source == "exact":
+        normals = spec.exact_shape.normal(vertex_geometry.x)
+    elif source == "gmsh":
+        all_normals = comm.bcast(raw.normals if comm.rank == 0 else None, root=0)
+        node_input_index = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
+        normals = all_normals[node_input_index[vertex_geometry.node_of_dof]]
+    else:
+        normals = vertex_geometry.vertex_normals(source.removeprefix("mesh-"))
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    return Surface(spec=spec, mesh=mesh, vertex_geometry=vertex_geometry, normals=normals,
+                   normal_source=source, exact_shape=spec.exact_shape)

@@ -1,0 +1,201 @@
+"""The C++ geometry kernels on a (possibly distributed) dolfinx surface mesh.
+
+`fluidsurf.geometry` works on plain (x, cells) arrays and knows nothing of MPI. This
+class owns the glue: the P1 vertex layout of a dolfinx manifold mesh, the cells a
+rank owns, and the `dolfinx.la` vectors through which per-cell contributions on
+vertices shared between ranks are summed (scatter_reverse(add), then scatter_forward
+so the ghosts hold the owner's value). Because every kernel accumulates over owned
+cells only and finishes per vertex after that sum, the vertex values are the same on
+any number of ranks.
+
+All per-vertex arrays here are in P1 dof order over the local (owned + ghost) dofs,
+so they can be copied straight into a `fem.Function` of the scalar P1 space (or its
+blocked vector version).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from dolfinx import fem, la
+from mpi4py import MPI
+
+from fluidsurf import geometry
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshReport:
+    """Global measures of the discrete surface (the same on every rank)."""
+
+    vertices: int
+    cells: int
+    edges: int
+    area: float
+    volume: float
+    h_max: float
+    h_mean: float
+    min_quality: float
+
+    @property
+    def euler_characteristic(self) -> int:
+        return self.vertices - self.edges + self.cells
+
+    @property
+    def genus(self) -> int:
+        """Genus of a closed connected orientable surface, chi = 2 - 2 g."""
+        return (2 - self.euler_characteristic) // 2
+
+
+class VertexGeometry:
+    """Vertex-based geometry of a dolfinx triangle mesh in R^3.
+
+    Args:
+        mesh: a dolfinx mesh of triangles with geometric dimension 3 and P1 geometry.
+    """
+
+    def __init__(self, mesh):
+        if mesh.geometry.dim != 3 or mesh.topology.dim != 2:
+            raise ValueError("VertexGeometry needs a triangle mesh embedded in R^3")
+        self.mesh = mesh
+        self.comm = mesh.comm
+        self.scalar_space = fem.FunctionSpace(mesh, ("Lagrange", 1))
+        self.index_map = self.scalar_space.dofmap.index_map
+        self.n_owned = self.index_map.size_local
+        self.n_local = self.n_owned + self.index_map.num_ghosts
+
+        n_owned_cells = mesh.topology.index_map(2).size_local
+        cell_dofs = self.scalar_space.dofmap.list.array.reshape(-1, 3)
+        self.owned_cells = np.ascontiguousarray(cell_dofs[:n_owned_cells], dtype=np.int32)
+
+        # P1 dofs and geometry nodes coincide in practice, but nothing promises it:
+        # build the map from the two cell dofmaps and fall back to copies if needed.
+        cell_nodes = mesh.geometry.dofmap.array.reshape(-1, 3)
+        node_of_dof = np.full(self.n_local, -1, dtype=np.int64)
+        node_of_dof[cell_dofs.ravel()] = cell_nodes.ravel()
+        if np.any(node_of_dof < 0):
+            raise RuntimeError("a P1 dof is attached to no mesh cell")
+        self.node_of_dof = node_of_dof
+        self.dofs_are_nodes = bool(
+            len(mesh.geometry.x) == self.n_local
+            and np.array_equal(node_of_dof, np.arange(self.n_local))
+        )
+        self._x_copy = None if self.dofs_are_nodes else np.empty((self.n_local, 3))
+
+        self._sum_scalar = la.vector(self.index_map, bs=1)
+        self._sum_vector = la.vector(self.index_map, bs=3)
+        self._sum_tensor = la.vector(self.index_map, bs=9)
+        self.mass = np.empty(self.n_local)
+        self.refresh()
+
+    # -- coordinates -------------------------------------------------------------
+
+    @property
+    def x(self) -> np.ndarray:
+        """Vertex coordinates (n_local, 3) in dof order (a view of the mesh if possible)."""
+        if self.dofs_are_nodes:
+            return self.mesh.geometry.x
+        self._x_copy[:] = self.mesh.geometry.x[self.node_of_dof]
+        return self._x_copy
+
+    def refresh(self) -> None:
+        """Recompute the lumped vertex masses after the mesh moved."""
+        self.mass[:] = self._vertex_sum(
+            self._sum_scalar, lambda out: geometry.accumulate_lumped_mass(
+                self.x, self.owned_cells, out))
+
+    def _vertex_sum(self, vector, accumulate):
+        """Zero `vector`, let `accumulate` add owned-cell contributions, sum across ranks."""
+        values = vector.array
+        values[:] = 0.0
+        bs = vector.bs
+        accumulate(values if bs == 1 else values.reshape(-1, bs))
+        vector.scatter_reverse(la.ScatterMode.add)
+        vector.scatter_forward()
+        return values if bs == 1 else values.reshape(-1, bs)
+
+    # -- the kernels between time steps -----------------------------------------
+
+    def recover_gradient(self, f: np.ndarray) -> np.ndarray:
+        """Lumped L2 projection of grad_S f onto P1^3 at the vertices, (n_local, 3)."""
+        f = np.ascontiguousarray(f, dtype=np.float64)
+        gradient_sum = self._vertex_sum(
+            self._sum_vector, lambda out: geometry.accumulate_scalar_gradient(
+                self.x, self.owned_cells, f, out))
+        return gradient_sum / self.mass[:, None]
+
+    def vertex_normals(self, weighting: str = "angle") -> np.ndarray:
+        """Unit vertex normals of the triangulation, weighted by angle or area."""
+        normals = self._vertex_sum(
+            self._sum_vector, lambda out: geometry.accumulate_vertex_normals(
+                self.x, self.owned_cells, weighting, out)).copy()
+        geometry.normalize_rows_inplace(normals)
+        return normals
+
+    def curvature(self, normals: np.ndarray) -> geometry.Curvature:
+        """Shape operator, H, K and ||B||^2 at the vertices from the vertex normal field."""
+        normals = np.ascontiguousarray(normals, dtype=np.float64)
+        gradient_sum = self._vertex_sum(
+            self._sum_tensor, lambda out: geometry.accumulate_vector_gradient(
+                self.x, self.owned_cells, normals, out))
+        return geometry.curvature_from_gradient(normals, gradient_sum, self.mass)
+
+    def move_vertices(self, normal_velocity: np.ndarray, normals: np.ndarray, tau: float):
+        """X <- X + tau V nu, written into the mesh geometry, then masses refreshed."""
+        if self.dofs_are_nodes:
+            geometry.move_vertices_inplace(self.mesh.geometry.x, normal_velocity, normals, tau)
+        else:
+            moved = self.x.copy()
+            geometry.move_vertices_inplace(moved, normal_velocity, normals, tau)
+            self.mesh.geometry.x[self.node_of_dof] = moved
+        self.refresh()
+
+    def update_normals_inplace(self, normals: np.ndarray, normal_velocity: np.ndarray,
+                               tau: float) -> None:
+        """nu <- normalise(nu - tau grad_S V), grad_S V recovered on the current mesh."""
+        normal_velocity = np.ascontiguousarray(normal_velocity, dtype=np.float64)
+        gradient_sum = self._vertex_sum(
+            self._sum_vector, lambda out: geometry.accumulate_scalar_gradient(
+                self.x, self.owned_cells, normal_velocity, out))
+        geometry.update_normals_inplace(normals, gradient_sum, self.mass, tau)
+
+    # -- global measures -----------------------------------------------------------
+
+    def report(self) -> MeshReport:
+        """Vertices, cells, edges, area, volume, h_max, h_mean, min quality (global)."""
+        local = geometry.measure_mesh(self.x, self.owned_cells)
+        topology = self.mesh.topology
+        topology.create_entities(1)
+        sums = self.comm.allreduce(
+            np.array([local.area, local.volume, local.edge_length_sum, local.edge_count]),
+            op=MPI.SUM)
+        h_max = self.comm.allreduce(local.edge_length_max, op=MPI.MAX)
+        quality = local.min_quality if local.n_cells else np.inf
+        min_quality = self.comm.allreduce(quality, op=MPI.MIN)
+        return MeshReport(
+            vertices=topology.index_map(0).size_global,
+            cells=topology.index_map(2).size_global,
+            edges=topology.index_map(1).size_global,
+            area=float(sums[0]), volume=float(sums[1]),
+            h_max=float(h_max), h_mean=float(sums[2] / sums[3]),
+            min_quality=float(min_quality))
+
+    def l2_norm(self, values: np.ndarray) -> float:
+        """Mass-lumped L2 norm sqrt(sum_i m_i |values_i|^2) over the owned vertices."""
+        values = np.asarray(values)[: self.n_owned]
+        squares = values**2 if values.ndim == 1 else np.sum(values**2, axis=1)
+        return float(np.sqrt(self.comm.allreduce(
+            float(np.dot(self.mass[: self.n_owned], squares)), op=MPI.SUM)))
+
+    def max_norm(self, values: np.ndarray) -> float:
+        """max_i |values_i| over all vertices (global)."""
+        values = np.asarray(values)[: self.n_owned]
+        magnitude = np.abs(values) if values.ndim == 1 else np.linalg.norm(values, axis=1)
+        local = float(magnitude.max()) if len(magnitude) else 0.0
+        return float(self.comm.allreduce(local, op=MPI.MAX))
+
+    def integrate(self, values: np.ndarray) -> float:
+        """Mass-lumped integral sum_i m_i values_i of a vertex field (global)."""
+        return float(self.comm.allreduce(
+            float(np.dot(self.mass[: self.n_owned], np.asarray(values)[: self.n_owned])),
+            op=MPI.SUM))

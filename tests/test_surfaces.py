@@ -1,0 +1,188 @@
+"""Surfaces: gmsh builders, the file loader, and every bad input's error (none hangs)."""
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+from conftest import FLUIDSURF, cached_surface, mpirun_command, run_command
+from fluidsurf.solver.errors import InputError, SurfaceError
+from fluidsurf.solver.surface_report import REPORT_KEYS, ERROR_KEYS, surface_report
+from fluidsurf.solver.surfaces import SurfaceSpec, build_raw_surface, validate_surface, RawSurface
+
+TETRAHEDRON_X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
+TETRAHEDRON_CELLS = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+
+
+def write_off(path: pathlib.Path, x, cells) -> pathlib.Path:
+    lines = ["OFF", f"{len(x)} {len(cells)} 0"]
+    lines += [" ".join(str(v) for v in point) for point in x]
+    lines += ["3 " + " ".join(str(int(i)) for i in cell) for cell in cells]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def tetrahedra_sharing_vertex():
+    """The tetrahedron and its point reflection (orientation reversed back): vertex 0 shared."""
+    x = np.vstack([TETRAHEDRON_X, -TETRAHEDRON_X[1:]])
+    renumber = np.array([0, 4, 5, 6])
+    return x, np.vstack([TETRAHEDRON_CELLS, renumber[TETRAHEDRON_CELLS[:, ::-1]]])
+
+
+def tetrahedra_sharing_edge():
+    """The tetrahedron and its half-turn about the x axis: edge (0, 1) in four triangles."""
+    x = np.vstack([TETRAHEDRON_X, (TETRAHEDRON_X * [1, -1, -1])[2:]])
+    renumber = np.array([0, 1, 4, 5])
+    return x, np.vstack([TETRAHEDRON_CELLS, renumber[TETRAHEDRON_CELLS]])
+
+
+BAD_SURFACES = {
+    "open_surface": (TETRAHEDRON_X, TETRAHEDRON_CELLS[:3], "open"),
+    "inconsistent_orientation": (
+        TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS[:3], TETRAHEDRON_CELLS[3, ::-1]]), "orient"),
+    "degenerate_triangle": (TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS, [0, 0, 1]]), "degenerate"),
+    "degenerate_zero_area": (
+        np.vstack([TETRAHEDRON_X, [2.0, 0, 0]]), np.vstack([TETRAHEDRON_CELLS, [0, 1, 4]]),
+        "degenerate"),
+    "duplicate_triangle": (
+        TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS, TETRAHEDRON_CELLS[1, [1, 2, 0]]]), "duplicate"),
+    "index_out_of_range": (TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS[:3], [1, 2, 7]]), "range"),
+    "negative_index": (TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS[:3], [1, 2, -1]]), "range"),
+    "non_finite_coordinates": (
+        np.vstack([TETRAHEDRON_X[:3], [np.nan, 0, 1]]), TETRAHEDRON_CELLS, "non-finite"),
+    "non_manifold_edge": (*tetrahedra_sharing_edge(), "manifold"),
+    "non_manifold_vertex": (*tetrahedra_sharing_vertex(), "manifold"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SURFACES))
+def test_bad_triangulation_is_rejected_before_dolfinx(case):
+    x, cells, word = BAD_SURFACES[case]
+    with pytest.raises(SurfaceError) as error:
+        validate_surface(RawSurface(x=x, cells=cells, normals=None), "bad.off")
+    message = str(error.value)
+    print(message)
+    assert message.startswith("bad.off: ")
+    assert word in message.lower()
+
+
+@pytest.mark.parametrize("case", ["open_surface", "non_manifold_vertex", "index_out_of_range",
+                                  "non_finite_coordinates"])
+def test_bad_file_through_the_cli_names_file_and_problem(tmp_path, case):
+    x, cells, word = BAD_SURFACES[case]
+    path = write_off(tmp_path / f"{case}.off", x, cells)
+    result = run_command([FLUIDSURF, "surface", str(path)], timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert str(path) in result.stderr and word in result.stderr.lower(), result.stderr
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.mpi
+def test_bad_file_under_mpi_fails_on_every_rank_without_hanging(tmp_path):
+    x, cells, _ = BAD_SURFACES["index_out_of_range"]
+    path = write_off(tmp_path / "bad.off", x, cells)
+    result = run_command(mpirun_command(2) + [FLUIDSURF, "surface", str(path)], timeout=120)
+    assert result.returncode != 0
+    assert "out of range" in result.stderr
+
+
+def test_missing_and_unreadable_files(tmp_path):
+    with pytest.raises(SurfaceError, match="no such file"):
+        build_raw_surface(SurfaceSpec(kind="file", path=str(tmp_path / "nothing.off")))
+    garbage = tmp_path / "garbage.obj"
+    garbage.write_text("this is not a mesh\n")
+    with pytest.raises(SurfaceError, match="garbage.obj"):
+        build_raw_surface(SurfaceSpec(kind="file", path=str(garbage)))
+
+
+def test_inward_surface_is_flipped_with_a_warning(tmp_path):
+    path = write_off(tmp_path / "inward.off", TETRAHEDRON_X, TETRAHEDRON_CELLS[:, ::-1])
+    with pytest.warns(UserWarning, match="inward"):
+        raw = build_raw_surface(SurfaceSpec(kind="file", path=str(path)))
+    assert raw.check.inward
+    volume = np.einsum("ij,ij->i", raw.x[raw.cells[:, 0]],
+                       np.cross(raw.x[raw.cells[:, 1]], raw.x[raw.cells[:, 2]])).sum() / 6
+    assert volume == pytest.approx(1 / 6)
+
+
+def test_repeated_vertices_are_merged_and_unused_ones_dropped(tmp_path):
+    # Every triangle with its own copies of its vertices (as STL files do), plus an
+    # unused vertex.
+    x = np.vstack([TETRAHEDRON_X[TETRAHEDRON_CELLS.ravel()], [[5.0, 5.0, 5.0]]])
+    cells = np.arange(12).reshape(4, 3)
+    path = write_off(tmp_path / "soup.off", x, cells)
+    with pytest.warns(UserWarning):
+        raw = build_raw_surface(SurfaceSpec(kind="file", path=str(path)))
+    assert len(raw.x) == 4 and raw.check.euler_characteristic == 2
+
+
+@pytest.mark.parametrize("fields, key", [
+    (dict(kind="sphere", h=0.0), "surface.h"),
+    (dict(kind="sphere", h=-0.1), "surface.h"),
+    (dict(kind="sphere", radius=0.0), "surface.radius"),
+    (dict(kind="torus", R=1.0, r=1.0), "surface.r"),
+    (dict(kind="torus", R=1.0, r=1.5), "surface.r"),
+    (dict(kind="ellipsoid", b=-1.0), "surface.b"),
+    (dict(kind="perturbed-sphere", r0=1.0), "surface.r0"),
+    (dict(kind="perturbed-sphere", r0=-1.2), "surface.r0"),
+    (dict(kind="cube"), "surface.kind"),
+    (dict(kind="sphere", normals="magic"), "surface.normals"),
+    (dict(kind="sphere", h=float("nan")), "surface.h"),
+])
+def test_shape_parameters_out_of_range(fields, key):
+    with pytest.raises(InputError) as error:
+        SurfaceSpec(**fields)
+    assert str(error.value).startswith(key)
+    assert "allowed" in str(error.value)
+
+
+def test_cli_rejects_parameters_before_meshing():
+    result = run_command([FLUIDSURF, "surface", "torus", "--R", "1", "--r", "2"], timeout=60)
+    assert result.returncode == 2
+    assert "surface.r = 2.0" in result.stderr and "0 < r < R" in result.stderr
+
+
+@pytest.mark.parametrize("kind, fields, chi", [
+    ("sphere", dict(radius=1.5), 2), ("ellipsoid", dict(a=1.0, b=0.8, c=0.6), 2),
+    ("torus", dict(R=1.0, r=0.4), 0), ("perturbed-sphere", dict(r0=0.4), 2)])
+def test_builders_give_closed_outward_surfaces(kind, fields, chi):
+    report = surface_report(cached_surface(kind=kind, h=0.1, **fields))
+    assert report["euler_characteristic"] == chi
+    assert report["volume"] > 0
+    assert 0.08 < report["h_mean"] < 0.12 or kind == "perturbed-sphere"
+    assert report["min_quality"] > 0.3
+    assert set(REPORT_KEYS + ERROR_KEYS) <= set(report)
+    exact_area = {"sphere": 4 * np.pi * 1.5**2, "torus": 4 * np.pi**2 * 0.4}.get(kind)
+    if exact_area:
+        assert report["area"] == pytest.approx(exact_area, rel=0.01)
+
+
+def test_perturbed_sphere_vertices_lie_on_the_exact_surface():
+    surface = cached_surface(kind="perturbed-sphere", h=0.1, r0=0.4)
+    x = surface.vertex_geometry.x
+    length = np.linalg.norm(x, axis=1)
+    radius = surface.exact_shape.radius(x / length[:, None])
+    assert np.max(np.abs(length - radius)) < 1e-12
+    assert surface.normal_source == "exact"
+    report = surface_report(surface)
+    assert report["normal_error_max"] < 1e-12
+
+
+def test_msh_and_meshio_files_round_trip(tmp_path):
+    """A surface written by fluidsurf is read back with the same statistics."""
+    for suffix in (".msh", ".vtu", ".obj"):
+        out = tmp_path / f"torus{suffix}"
+        result = run_command([FLUIDSURF, "surface", "torus", "--h", "0.1", "--out", str(out),
+                              "--json"], timeout=120)
+        assert result.returncode == 0, result.stderr
+        built = json.loads(result.stdout)
+        result = run_command([FLUIDSURF, "surface", str(out), "--json"], timeout=120)
+        assert result.returncode == 0, result.stderr
+        read = json.loads(result.stdout)
+        assert read["normal_source"] == "mesh-angle"
+        for key in ("vertices", "cells", "euler_characteristic", "genus"):
+            assert read[key] == built[key]
+        for key in ("area", "volume", "h_max", "h_mean"):
+            assert read[key] == pytest.approx(built[key], rel=1e-12)
+        assert "H_error_l2" not in read

@@ -1,0 +1,57 @@
+# geometry_cpp: dolfinx-free C++ core (static library), the pybind11 module _geometry and
+# the GoogleTest suite. Configured from the top-level CMakeLists.txt.
+
+file(GLOB FLUIDSURF_GEOMETRY_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
+add_library(fluidsurf_geometry_core STATIC ${FLUIDSURF_GEOMETRY_SOURCES})
+target_include_directories(fluidsurf_geometry_core
+  PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/include")
+target_link_libraries(fluidsurf_geometry_core PUBLIC Eigen3::Eigen)
+set_target_properties(fluidsurf_geometry_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_features(fluidsurf_geometry_core PUBLIC cxx_std_17)
+# Portable: -O3 for optimised builds, no -march.
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(fluidsurf_geometry_core PRIVATE
+    -Wall -Wextra -Wpedantic -Wshadow
+    $<$<OR:$<CONFIG:Release>,$<CONFIG:RelWithDebInfo>>:-O3>)
+elseif(MSVC)
+  target_compile_options(fluidsurf_geometry_core PRIVATE /W4)
+endif()
+
+if(FLUIDSURF_BUILD_MODULE)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_geometry bindings.cpp)
+  target_link_libraries(_geometry PRIVATE fluidsurf_geometry_core)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(_geometry PRIVATE -Wall -Wextra)
+  endif()
+  set_target_properties(_geometry PROPERTIES
+    LIBRARY_OUTPUT_DIRECTORY "${FLUIDSURF_MODULE_OUTPUT_DIR}")
+  foreach(config Debug Release RelWithDebInfo MinSizeRel ${CMAKE_CONFIGURATION_TYPES})
+    string(TOUPPER "${config}" config_upper)
+    set_target_properties(_geometry PROPERTIES
+      LIBRARY_OUTPUT_DIRECTORY_${config_upper} "${FLUIDSURF_MODULE_OUTPUT_DIR}")
+  endforeach()
+endif()
+
+if(FLUIDSURF_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  enable_testing()
+  file(GLOB FLUIDSURF_GEOMETRY_TEST_SOURCES CONFIGURE_DEPENDS
+    "${CMAKE_CURRENT_SOURCE_DIR}/tests/*.cpp")
+  add_executable(geometry_tests ${FLUIDSURF_GEOMETRY_TEST_SOURCES})
+  target_link_libraries(geometry_tests PRIVATE fluidsurf_geometry_core GTest::gtest_main)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(geometry_tests PRIVATE -Wall -Wextra)
+  endif()
+  gtest_discover_tests(geometry_tests)
+  # ctest looks for CTestTestfile.cmake in the top build directory, which CMake only writes
+  # when the top-level CMakeLists.txt calls enable_testing() (it does not). Write one that
+  # points here; if the top level ever enables testing, CMake's generated file replaces it.
+  if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+    file(RELATIVE_PATH fluidsurf_test_subdir "${CMAKE_BINARY_DIR}" "${CMAKE_CURRENT_BINARY_DIR}")
+    file(WRITE "${CMAKE_BINARY_DIR}/CTestTestfile.cmake"
+      "# Written by geometry_cpp/CMakeLists.txt: the top level has no enable_testing().\n"
+      "subdirs(\"${fluidsurf_test_subdir}\")\n")
+  endif()
+endif()

@@ -1,0 +1,267 @@
+// fluidsurf geometry core: P1 kernels on closed oriented triangulated surfaces in R^3.
+//
+// Conventions (shared by every function below)
+// --------------------------------------------
+//  * x      : vertex coordinates, shape (n_vertices, 3), float64, row-major.
+//  * cells  : triangles, shape (n_cells, 3), int32, row-major; vertex indices into x.
+//             The vertex order of a cell fixes its orientation (right-hand rule):
+//             n_T = (x1 - x0) x (x2 - x0) / |(x1 - x0) x (x2 - x0)|.
+//  * Per-vertex fields: scalars shape (n_vertices,), vectors shape (n_vertices, 3),
+//    3x3 tensors shape (n_vertices, 9), row-major, entry (i, j) at column 3 i + j.
+//  * nu is the outward unit normal. Shape operator B = -grad_S nu (symmetric,
+//    tangential), mean curvature H = tr B, Gauss curvature K = (H^2 - B:B) / 2,
+//    ||B||^2 = B:B. Unit sphere with outward nu: B = -P (P = I - nu nu^T), H = -2,
+//    K = 1; sphere of radius R: H = -2/R, K = 1/R^2.
+//  * |T| is the area of the flat triangle T, grad_T the (constant, tangential) gradient
+//    of the P1 interpolant on T.
+//
+// Distributed meshes (MPI)
+// ------------------------
+// Every vertex-recovery operation is split into
+//   (a) an accumulate_* function that ADDS per-cell contributions of the given cells into
+//       caller-provided, caller-zeroed vertex arrays. On a distributed mesh each rank
+//       passes only the cells it owns and then sums the ghost-vertex entries across
+//       ranks (e.g. a dolfinx scatter_reverse with add), and
+//   (b) a per-vertex finish function (normalize_rows_inplace, update_normals_inplace,
+//       curvature_from_gradient, or the division out_i / mass_i),
+// so the result is independent of the partition. Serial conveniences do both.
+// Reductions (measure_mesh) return sums / max / min over the given cells only, so that
+// the caller can MPI-reduce them.
+//
+// Errors: size mismatches, cell indices outside [0, n_vertices), zero or non-finite
+// norms and non-positive masses throw std::invalid_argument with a message naming the
+// offending argument / row / cell.
+//
+// Formula sources: lumped mass and P1 gradients are the standard P1 surface FEM of
+// Dziuk & Elliott, "Finite element methods for surface PDEs", Acta Numerica 22 (2013);
+// the normal update and the curvature recovery nu -> B = -grad_S nu are the lumped-
+// projection steps of the fluid-deformable-surface time stepping the solver uses
+// (Krause & Voigt, J. Comput. Phys., 2023): X^m = X^{m-1} + tau V nu,
+// nu^m = nu^{m-1} - tau grad_S V^{m-1}, B^m = -grad_S nu^m.
+// Vertex normal weightings: area (Gouraud-style) and angle (Thuermer & Wuethrich 1998),
+// as in libigl per_vertex_normals.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <string>
+
+namespace fluidsurf {
+
+/// Vertex coordinates / vector fields: shape (n, 3), row-major.
+using RowMatrixX3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+/// Triangles: shape (n_cells, 3), int32, row-major.
+using RowMatrixX3i = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
+/// Per-vertex 3x3 tensors: shape (n, 9), row-major, entry (i, j) at column 3 i + j.
+using RowMatrixX9d = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
+using Eigen::VectorXd;
+
+// ---------------------------------------------------------------------------------------
+// Mesh motion and normal update
+// ---------------------------------------------------------------------------------------
+
+/// Moves the vertices along the normal: X_i <- X_i + tau * V_i * nu_i (in place).
+///
+/// @param[in,out] x  vertex coordinates, shape (n_vertices, 3), row-major.
+/// @param[in] normal_velocity  V, shape (n_vertices,).
+/// @param[in] normals  nu (outward unit normals), shape (n_vertices, 3), row-major.
+/// @param[in] tau  time step.
+void move_vertices_inplace(Eigen::Ref<RowMatrixX3d> x,
+                           const Eigen::Ref<const VectorXd>& normal_velocity,
+                           const Eigen::Ref<const RowMatrixX3d>& normals, double tau);
+
+/// Finish of the normal update (paper step 2, nu^m = nu^{m-1} - tau grad_S V^{m-1}):
+/// nu_i <- normalise(nu_i - tau * gradient_sum_i / mass_i), in place.
+///
+/// @param[in,out] normals  nu, shape (n_vertices, 3), row-major.
+/// @param[in] gradient_sum  summed output of accumulate_scalar_gradient for V,
+///            shape (n_vertices, 3), row-major.
+/// @param[in] mass  summed output of accumulate_lumped_mass, shape (n_vertices,), > 0.
+/// @param[in] tau  time step.
+/// @throws std::invalid_argument if a mass is <= 0 / non-finite or a row has zero norm.
+void update_normals_inplace(Eigen::Ref<RowMatrixX3d> normals,
+                            const Eigen::Ref<const RowMatrixX3d>& gradient_sum,
+                            const Eigen::Ref<const VectorXd>& mass, double tau);
+
+// ---------------------------------------------------------------------------------------
+// Accumulation kernels (add contributions of the given cells; arrays zeroed by the caller)
+// ---------------------------------------------------------------------------------------
+
+/// Lumped P1 mass: adds |T| / 3 to mass_k for each vertex k of each cell T.
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major (the cells to accumulate).
+/// @param[in,out] mass  shape (n_vertices,).
+void accumulate_lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
+                            const Eigen::Ref<const RowMatrixX3i>& cells,
+                            Eigen::Ref<VectorXd> mass);
+
+/// Scalar gradient: adds (|T| / 3) * grad_T f to out_k for each vertex k of each cell T,
+/// where grad_T f = sum_k f_k grad_T phi_k is the constant tangential gradient of the P1
+/// interpolant of f on the flat triangle T (grad_T phi_k = n_T x e_k / (2 |T|), e_k the
+/// edge opposite vertex k traversed in cell order). The lumped L2 projection of grad_S f
+/// at vertex i is then out_i / mass_i (after the ghost sum on distributed meshes).
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+/// @param[in] f  shape (n_vertices,).
+/// @param[in,out] out  shape (n_vertices, 3), row-major.
+void accumulate_scalar_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
+                                const Eigen::Ref<const RowMatrixX3i>& cells,
+                                const Eigen::Ref<const VectorXd>& f,
+                                Eigen::Ref<RowMatrixX3d> out);
+
+/// Vector gradient: adds (|T| / 3) * G_T to out_k for each vertex k of each cell T, where
+/// G_T(i, j) = d field_i / d x_j along T (row i = grad_T of component i), stored at
+/// column 3 i + j. The lumped projection is out_k / mass_k.
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+/// @param[in] field  shape (n_vertices, 3), row-major.
+/// @param[in,out] out  shape (n_vertices, 9), row-major.
+void accumulate_vector_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
+                                const Eigen::Ref<const RowMatrixX3i>& cells,
+                                const Eigen::Ref<const RowMatrixX3d>& field,
+                                Eigen::Ref<RowMatrixX9d> out);
+
+/// Weighting of the unit triangle normals in accumulate_vertex_normals.
+enum class NormalWeighting {
+  area,  ///< weight |T|
+  angle  ///< weight = interior angle of T at the vertex (Thuermer & Wuethrich 1998)
+};
+
+/// Vertex normals: adds weight * n_T to out_k for each vertex k of each cell T, with the
+/// unit triangle normal n_T = (x1 - x0) x (x2 - x0) / |...| from the cell's vertex order.
+/// Finish with normalize_rows_inplace. Degenerate cells (zero area) add nothing.
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+/// @param[in] weighting  NormalWeighting::area or NormalWeighting::angle.
+/// @param[in,out] out  shape (n_vertices, 3), row-major.
+void accumulate_vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
+                               const Eigen::Ref<const RowMatrixX3i>& cells,
+                               NormalWeighting weighting, Eigen::Ref<RowMatrixX3d> out);
+
+// ---------------------------------------------------------------------------------------
+// Per-vertex finish functions
+// ---------------------------------------------------------------------------------------
+
+/// Normalises every row of v to unit Euclidean length, in place.
+///
+/// @param[in,out] v  shape (n, 3), row-major.
+/// @throws std::invalid_argument naming the first row with zero or non-finite norm.
+void normalize_rows_inplace(Eigen::Ref<RowMatrixX3d> v);
+
+/// Per-vertex curvature quantities, all of length n_vertices.
+struct Curvature {
+  RowMatrixX9d shape_operator;  ///< B, shape (n_vertices, 9), entry (i, j) at 3 i + j
+  VectorXd mean;                ///< H = tr B, shape (n_vertices,)
+  VectorXd gauss;               ///< K = (H^2 - B:B) / 2, shape (n_vertices,)
+  VectorXd norm_squared;        ///< ||B||^2 = B:B, shape (n_vertices,)
+};
+
+/// Finish of the curvature recovery (B = -grad_S nu): per vertex
+/// G = gradient_sum_i / mass_i, P = I - nu nu^T, B = -P sym(G) P, H = tr B,
+/// K = (H^2 - B:B) / 2, ||B||^2 = B:B.
+///
+/// @param[in] normals  nu (unit), shape (n_vertices, 3), row-major.
+/// @param[in] gradient_sum  summed accumulate_vector_gradient of nu, shape (n_vertices, 9).
+/// @param[in] mass  summed accumulate_lumped_mass, shape (n_vertices,), > 0.
+/// @throws std::invalid_argument if a mass is <= 0 or non-finite.
+Curvature curvature_from_gradient(const Eigen::Ref<const RowMatrixX3d>& normals,
+                                  const Eigen::Ref<const RowMatrixX9d>& gradient_sum,
+                                  const Eigen::Ref<const VectorXd>& mass);
+
+// ---------------------------------------------------------------------------------------
+// Serial conveniences (accumulate over all cells, then finish)
+// ---------------------------------------------------------------------------------------
+
+/// Lumped P1 mass of every vertex (sum of |T| / 3 over adjacent cells), shape (n_vertices,).
+VectorXd lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
+                     const Eigen::Ref<const RowMatrixX3i>& cells);
+
+/// Lumped L2 projection of grad_S f: (sum_T |T|/3 grad_T f) / mass_i, shape (n_vertices, 3).
+/// @throws std::invalid_argument if a vertex has zero mass (unreferenced vertex).
+RowMatrixX3d recover_scalar_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
+                                     const Eigen::Ref<const RowMatrixX3i>& cells,
+                                     const Eigen::Ref<const VectorXd>& f);
+
+/// Unit vertex normals (weighted sum of unit cell normals, normalised), shape (n_vertices, 3).
+/// @throws std::invalid_argument if a vertex has a zero normal sum (e.g. unreferenced).
+RowMatrixX3d vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
+                            const Eigen::Ref<const RowMatrixX3i>& cells,
+                            NormalWeighting weighting);
+
+/// Curvature from the lumped projection of grad_S nu for the given unit normals
+/// (shape (n_vertices, 3)); see curvature_from_gradient.
+Curvature curvature(const Eigen::Ref<const RowMatrixX3d>& x,
+                    const Eigen::Ref<const RowMatrixX3i>& cells,
+                    const Eigen::Ref<const RowMatrixX3d>& normals);
+
+// ---------------------------------------------------------------------------------------
+// Mesh measures and validation
+// ---------------------------------------------------------------------------------------
+
+/// Sums / extrema over the given cells (MPI-reduce them: sum, sum, sum, max, min, sum, sum).
+struct MeshMeasures {
+  double area = 0.0;             ///< sum |T|
+  double volume = 0.0;           ///< sum x0 . (x1 x x2) / 6 (> 0 for outward orientation)
+  double edge_length_sum = 0.0;  ///< sum over cells of the 3 edge lengths
+  double edge_length_max = 0.0;  ///< max edge length (0 for no cells)
+  double min_quality = 0.0;      ///< min triangle quality (+inf for no cells)
+  std::int64_t edge_count = 0;   ///< 3 * n_cells (each interior edge counted twice)
+  std::int64_t n_cells = 0;      ///< number of cells given
+};
+
+/// Area, signed enclosed volume, edge statistics and minimum quality over the given cells.
+/// On a closed surface every edge is counted twice, so edge_length_sum / edge_count is
+/// exactly the mean edge length. Quality as in triangle_qualities.
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+MeshMeasures measure_mesh(const Eigen::Ref<const RowMatrixX3d>& x,
+                          const Eigen::Ref<const RowMatrixX3i>& cells);
+
+/// Triangle quality q = 4 sqrt(3) |T| / (l0^2 + l1^2 + l2^2): 1 for an equilateral
+/// triangle, 0 for a degenerate one (0 if all edges have zero length). Shape (n_cells,).
+VectorXd triangle_qualities(const Eigen::Ref<const RowMatrixX3d>& x,
+                            const Eigen::Ref<const RowMatrixX3i>& cells);
+
+/// Result of check_surface.
+struct SurfaceCheck {
+  bool ok = false;                           ///< all checks passed
+  std::string problem;                       ///< "" or the code of the first failed check
+  std::string message;                       ///< human-readable, names indices and values
+  std::int64_t n_vertices_used = 0;          ///< vertices referenced by a cell
+  std::int64_t n_unreferenced_vertices = 0;  ///< n_vertices - n_vertices_used
+  std::int64_t n_edges = 0;                  ///< distinct undirected edges
+  std::int64_t n_cells = 0;
+  std::int64_t euler_characteristic = 0;     ///< V_used - E + F
+  std::int64_t n_components = 0;             ///< edge-connected components of cells
+  double signed_volume = 0.0;                ///< sum x0 . (x1 x x2) / 6
+  bool inward = false;                       ///< signed_volume < 0
+};
+
+/// Validates a whole (serial) closed oriented surface before it is handed to a mesh
+/// library. Checks, in this order, stopping at the first failure (problem codes):
+///   "empty" (no cells), "index_out_of_range" (cell index < 0 or >= n_vertices),
+///   "non_finite_coordinates" (NaN/inf in a vertex used by a cell),
+///   "degenerate_triangle" (repeated vertex index, or |T| <= 1e-12 * (longest edge)^2),
+///   "duplicate_triangle" (two cells with the same vertex set in any order),
+///   "open_surface" (an undirected edge used by exactly one cell),
+///   "non_manifold_edge" (an edge in more than two cells),
+///   "inconsistent_orientation" (the two cells of an edge traverse it in the same
+///   direction), "non_manifold_vertex" (the cells around a vertex are not a single
+///   edge-connected fan).
+/// ("empty" is listed first here; with no cells no other check can fail, so the order is
+/// immaterial.) If all pass: ok = true, problem = "", and the counts, Euler
+/// characteristic, number of components, signed volume and `inward` are set. An inward
+/// (signed_volume < 0) surface is not rejected; the caller flips it. O(n log n).
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
+                           const Eigen::Ref<const RowMatrixX3i>& cells);
+
+}  // namespace fluidsurf

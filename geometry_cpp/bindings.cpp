@@ -42,7 +42,9 @@ py::array check(const py::handle& h, const char* name, const char* dtype, const 
   }
   if (!ok) {
     std::ostringstream os;
-    os << name << " must be " << (writeable ? "a writeable C-contiguous " : "an ") << dtype
+    const bool vowel = dtype[0] == 'i' || dtype[0] == 'u';  // "an int32", "a float64"
+    os << name << " must be " << (writeable ? "a writeable C-contiguous " : vowel ? "an " : "a ")
+       << dtype
        << " array of shape " << shape;
     if (rows >= 0) os << " with " << rows << " rows";
     os << ", got " << describe(h);

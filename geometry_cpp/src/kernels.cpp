@@ -51,6 +51,17 @@ void require_positive_mass(const Eigen::Ref<const VectorXd>& mass, Eigen::Index 
   }
 }
 
+/// Throws unless the row has a positive finite norm.
+void require_normalisable(const Eigen::RowVector3d& row, Eigen::Index i) {
+  const double norm = row.norm();
+  if (!(norm > 0.0) || !std::isfinite(norm)) {
+    std::ostringstream os;
+    os << "row " << i << " = (" << row[0] << ", " << row[1] << ", " << row[2]
+       << ") has norm " << norm << " and cannot be normalised";
+    fail(os.str());
+  }
+}
+
 /// Corner positions of cell c.
 struct Tri {
   Vec3 p[3];
@@ -102,11 +113,15 @@ void update_normals_inplace(Eigen::Ref<RowMatrixX3d> normals,
                             const Eigen::Ref<const VectorXd>& mass, double tau) {
   require_rows(gradient_sum.rows(), normals.rows(), "gradient_sum", "(n_vertices, 3)");
   require_rows(mass.size(), normals.rows(), "mass", "(n_vertices,)");
+  // Validate everything first so that a failure leaves `normals` untouched.
   for (Eigen::Index i = 0; i < normals.rows(); ++i) {
     require_positive_mass(mass, i);
-    normals.row(i) -= (tau / mass[i]) * gradient_sum.row(i);
+    require_normalisable(normals.row(i) - (tau / mass[i]) * gradient_sum.row(i), i);
   }
-  normalize_rows_inplace(normals);
+  for (Eigen::Index i = 0; i < normals.rows(); ++i) {
+    normals.row(i) -= (tau / mass[i]) * gradient_sum.row(i);
+    normals.row(i).normalize();
+  }
 }
 
 void accumulate_lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
@@ -185,16 +200,9 @@ void accumulate_vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
 }
 
 void normalize_rows_inplace(Eigen::Ref<RowMatrixX3d> v) {
-  for (Eigen::Index i = 0; i < v.rows(); ++i) {
-    const double norm = v.row(i).norm();
-    if (!(norm > 0.0) || !std::isfinite(norm)) {
-      std::ostringstream os;
-      os << "row " << i << " = (" << v(i, 0) << ", " << v(i, 1) << ", " << v(i, 2)
-         << ") has norm " << norm << " and cannot be normalised";
-      fail(os.str());
-    }
-    v.row(i) /= norm;
-  }
+  // Validate every row first so that a failure leaves `v` untouched.
+  for (Eigen::Index i = 0; i < v.rows(); ++i) require_normalisable(v.row(i), i);
+  for (Eigen::Index i = 0; i < v.rows(); ++i) v.row(i).normalize();
 }
 
 Curvature curvature_from_gradient(const Eigen::Ref<const RowMatrixX3d>& normals,

@@ -243,7 +243,9 @@ TEST(Normals, UpdateWithZeroGradientKeepsUnitNormals) {
   EXPECT_LT((nu - expected).cwiseAbs().maxCoeff(), 1e-15);
   VectorXd bad_mass = mass;
   bad_mass[3] = 0.0;
+  const RowMatrixX3d before = nu;
   EXPECT_THROW(update_normals_inplace(nu, gs, bad_mass, 0.1), std::invalid_argument);
+  EXPECT_EQ((nu - before).cwiseAbs().maxCoeff(), 0.0);  // unchanged on failure
 }
 
 TEST(Normals, IcosphereVertexNormalsApproximateX) {
@@ -276,6 +278,8 @@ TEST(Normals, NormalizeRowsThrowsOnZeroRow) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("row 1"), std::string::npos) << e.what();
   }
+  EXPECT_EQ(v(2, 1), 2.0);  // unchanged on failure
+  EXPECT_EQ(v(0, 0), 1.0);
 }
 
 TEST(Kernels, RejectOutOfRangeCellsAndSizeMismatch) {

@@ -79,7 +79,8 @@ void move_vertices_inplace(Eigen::Ref<RowMatrixX3d> x,
 ///            shape (n_vertices, 3), row-major.
 /// @param[in] mass  summed output of accumulate_lumped_mass, shape (n_vertices,), > 0.
 /// @param[in] tau  time step.
-/// @throws std::invalid_argument if a mass is <= 0 / non-finite or a row has zero norm.
+/// @throws std::invalid_argument if a mass is <= 0 / non-finite or a row has zero norm;
+///         `normals` is then left unchanged.
 void update_normals_inplace(Eigen::Ref<RowMatrixX3d> normals,
                             const Eigen::Ref<const RowMatrixX3d>& gradient_sum,
                             const Eigen::Ref<const VectorXd>& mass, double tau);
@@ -150,7 +151,8 @@ void accumulate_vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
 /// Normalises every row of v to unit Euclidean length, in place.
 ///
 /// @param[in,out] v  shape (n, 3), row-major.
-/// @throws std::invalid_argument naming the first row with zero or non-finite norm.
+/// @throws std::invalid_argument naming the first row with zero or non-finite norm;
+///         `v` is then left unchanged.
 void normalize_rows_inplace(Eigen::Ref<RowMatrixX3d> v);
 
 /// Per-vertex curvature quantities, all of length n_vertices.

@@ -1,0 +1,299 @@
+"""Geometry kernels on closed oriented triangle surfaces (the C++ module ``_geometry``).
+
+Conventions (all functions):
+    * ``x``: vertex coordinates, shape ``(n_vertices, 3)``, float64, row-major.
+    * ``cells``: triangles, shape ``(n_cells, 3)``, int32; the vertex order fixes the
+      orientation, unit cell normal ``n_T = (x1 - x0) x (x2 - x0) / |...|``.
+    * Per-vertex fields: ``(n_vertices,)``, ``(n_vertices, 3)`` or ``(n_vertices, 9)``
+      (a row-major 3x3 tensor per vertex, entry ``(i, j)`` at column ``3 i + j``).
+    * ``nu`` is the outward unit normal; shape operator ``B = -grad_S nu``,
+      ``H = tr B``, ``K = (H^2 - B:B) / 2``, ``||B||^2 = B:B``. On the unit sphere with
+      outward ``nu``: ``B = -P``, ``H = -2``, ``K = 1``; radius ``R``: ``H = -2 / R``.
+
+Distributed meshes: the ``accumulate_*`` functions ADD the contributions of the given
+cells into caller-zeroed vertex arrays (pass the cells the rank owns, then sum ghost
+vertices across ranks); the finish functions (``normalize_rows_inplace``,
+``update_normals_inplace``, ``curvature_from_gradient``, or ``out / mass[:, None]``) then
+act per vertex. ``lumped_mass``, ``recover_scalar_gradient``, ``vertex_normals`` and
+``curvature`` do both on a serial mesh. ``measure_mesh`` returns per-call sums and extrema
+for the caller to reduce.
+
+Inputs are coerced with ``np.ascontiguousarray`` to float64 / int32. Arrays written in
+place (``*_inplace`` targets and ``out`` / ``mass`` of ``accumulate_*``) are NOT coerced:
+they must already be writeable C-contiguous float64 arrays of the right shape, and are
+modified without copying. Wrong shapes or dtypes raise ``ValueError`` naming the argument.
+"""
+
+from __future__ import annotations
+
+from typing import Union
+
+import numpy as np
+import numpy.typing as npt
+
+from fluidsurf import _geometry as _g
+
+__all__ = [
+    "Curvature",
+    "MeshMeasures",
+    "NormalWeighting",
+    "SurfaceCheck",
+    "accumulate_lumped_mass",
+    "accumulate_scalar_gradient",
+    "accumulate_vector_gradient",
+    "accumulate_vertex_normals",
+    "check_surface",
+    "curvature",
+    "curvature_from_gradient",
+    "lumped_mass",
+    "measure_mesh",
+    "move_vertices_inplace",
+    "normalize_rows_inplace",
+    "recover_scalar_gradient",
+    "triangle_qualities",
+    "update_normals_inplace",
+    "vertex_normals",
+]
+
+Curvature = _g.Curvature
+"""Per-vertex curvature: ``shape_operator`` (n_vertices, 9), ``mean``, ``gauss``,
+``norm_squared`` (n_vertices,); read-only numpy arrays."""
+MeshMeasures = _g.MeshMeasures
+"""``area``, ``volume``, ``edge_length_sum``, ``edge_length_max``, ``min_quality``
+(``inf`` for no cells), ``edge_count`` (3 n_cells), ``n_cells`` over the given cells."""
+SurfaceCheck = _g.SurfaceCheck
+"""Result of :func:`check_surface`."""
+NormalWeighting = _g.NormalWeighting
+"""``NormalWeighting.area`` or ``NormalWeighting.angle``."""
+
+Weighting = Union[str, "NormalWeighting"]
+
+_INT32 = np.iinfo(np.int32)
+
+
+def _coords(a: npt.ArrayLike) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _cells(cells: npt.ArrayLike) -> np.ndarray:
+    """int32 C-contiguous cells; refuses non-integer dtypes and values that overflow int32."""
+    arr = np.asarray(cells)
+    if arr.dtype == np.int32:
+        return np.ascontiguousarray(arr)
+    if arr.size == 0 and arr.dtype.kind not in "iu":
+        arr = arr.astype(np.int32)
+    if arr.dtype.kind not in "iu":
+        raise ValueError(f"cells must be an integer array of shape (n_cells, 3), "
+                         f"got {arr.dtype} {arr.shape}")
+    if arr.size and (arr.max() > _INT32.max or arr.min() < _INT32.min):
+        raise ValueError(f"cells has values outside the int32 range: min {arr.min()}, "
+                         f"max {arr.max()}")
+    return np.ascontiguousarray(arr, dtype=np.int32)
+
+
+def _weighting(weighting: Weighting) -> NormalWeighting:
+    if isinstance(weighting, NormalWeighting):
+        return weighting
+    if isinstance(weighting, str) and weighting in ("area", "angle"):
+        return getattr(NormalWeighting, weighting)
+    raise ValueError(f"weighting must be 'area' or 'angle', got {weighting!r}")
+
+
+# -- mesh motion and normal update ---------------------------------------------------------
+
+
+def move_vertices_inplace(x: np.ndarray, normal_velocity: npt.ArrayLike,
+                          normals: npt.ArrayLike, tau: float) -> None:
+    """Moves the vertices along the normal, ``X <- X + tau V nu``, in place.
+
+    Args:
+        x: vertex coordinates, writeable C-contiguous float64 ``(n_vertices, 3)``;
+            modified in place (e.g. a dolfinx ``mesh.geometry.x``).
+        normal_velocity: ``V``, shape ``(n_vertices,)``.
+        normals: ``nu``, shape ``(n_vertices, 3)``.
+        tau: time step.
+    """
+    _g.move_vertices_inplace(x, _coords(normal_velocity), _coords(normals), float(tau))
+
+
+def update_normals_inplace(normals: np.ndarray, gradient_sum: npt.ArrayLike,
+                           mass: npt.ArrayLike, tau: float) -> None:
+    """Normal update ``nu <- normalise(nu - tau gradient_sum_i / mass_i)``, in place.
+
+    This is ``nu^m = nu^{m-1} - tau grad_S V^{m-1}`` with ``grad_S V`` by lumped L2
+    projection.
+
+    Args:
+        normals: ``nu``, writeable C-contiguous float64 ``(n_vertices, 3)``; modified.
+        gradient_sum: summed :func:`accumulate_scalar_gradient` of ``V``,
+            ``(n_vertices, 3)``.
+        mass: summed :func:`accumulate_lumped_mass`, ``(n_vertices,)``, positive.
+        tau: time step.
+
+    Raises:
+        ValueError: for a non-positive mass or a row that normalises to zero.
+    """
+    _g.update_normals_inplace(normals, _coords(gradient_sum), _coords(mass), float(tau))
+
+
+# -- accumulation kernels ------------------------------------------------------------------
+
+
+def accumulate_lumped_mass(x: npt.ArrayLike, cells: npt.ArrayLike, mass: np.ndarray) -> None:
+    """Adds ``|T| / 3`` to ``mass[k]`` for each vertex ``k`` of each given cell ``T``.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``, the cells to accumulate (e.g. those the rank owns).
+        mass: writeable C-contiguous float64 ``(n_vertices,)``, zeroed by the caller;
+            added to in place.
+    """
+    _g.accumulate_lumped_mass(_coords(x), _cells(cells), mass)
+
+
+def accumulate_scalar_gradient(x: npt.ArrayLike, cells: npt.ArrayLike, f: npt.ArrayLike,
+                               out: np.ndarray) -> None:
+    """Adds ``(|T| / 3) grad_T f`` to ``out[k]`` for each vertex ``k`` of each cell ``T``.
+
+    ``grad_T f`` is the constant tangential gradient of the P1 interpolant of ``f`` on the
+    flat triangle. The lumped L2 projection of ``grad_S f`` is ``out / mass[:, None]``.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``.
+        f: ``(n_vertices,)``.
+        out: writeable C-contiguous float64 ``(n_vertices, 3)``; added to in place.
+    """
+    _g.accumulate_scalar_gradient(_coords(x), _cells(cells), _coords(f), out)
+
+
+def accumulate_vector_gradient(x: npt.ArrayLike, cells: npt.ArrayLike, field: npt.ArrayLike,
+                               out: np.ndarray) -> None:
+    """Adds ``(|T| / 3) G_T`` to ``out[k]``, ``G_T(i, j) = d field_i / d x_j`` along ``T``.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``.
+        field: ``(n_vertices, 3)``.
+        out: writeable C-contiguous float64 ``(n_vertices, 9)`` (entry ``(i, j)`` at
+            column ``3 i + j``); added to in place.
+    """
+    _g.accumulate_vector_gradient(_coords(x), _cells(cells), _coords(field), out)
+
+
+def accumulate_vertex_normals(x: npt.ArrayLike, cells: npt.ArrayLike, weighting: Weighting,
+                              out: np.ndarray) -> None:
+    """Adds ``w n_T`` to ``out[k]`` for each vertex ``k`` of each cell ``T``.
+
+    ``n_T = (x1 - x0) x (x2 - x0) / |...|``; ``w`` is ``|T|`` (``"area"``) or the interior
+    angle of ``T`` at ``k`` (``"angle"``). Finish with :func:`normalize_rows_inplace`.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``.
+        weighting: ``"area"`` or ``"angle"`` (or a :class:`NormalWeighting`).
+        out: writeable C-contiguous float64 ``(n_vertices, 3)``; added to in place.
+    """
+    _g.accumulate_vertex_normals(_coords(x), _cells(cells), _weighting(weighting), out)
+
+
+# -- per-vertex finish ---------------------------------------------------------------------
+
+
+def normalize_rows_inplace(v: np.ndarray) -> None:
+    """Normalises every row of ``v`` (writeable C-contiguous float64 ``(n, 3)``) in place.
+
+    Raises:
+        ValueError: naming the first row with zero or non-finite norm.
+    """
+    _g.normalize_rows_inplace(v)
+
+
+def curvature_from_gradient(normals: npt.ArrayLike, gradient_sum: npt.ArrayLike,
+                            mass: npt.ArrayLike) -> Curvature:
+    """Curvature from the summed gradient of the normal field, per vertex.
+
+    ``G = gradient_sum_i / mass_i``, ``P = I - nu nu^T``, ``B = -P sym(G) P``,
+    ``H = tr B``, ``K = (H^2 - B:B) / 2``, ``||B||^2 = B:B``.
+
+    Args:
+        normals: unit ``nu``, ``(n_vertices, 3)``.
+        gradient_sum: summed :func:`accumulate_vector_gradient` of ``nu``,
+            ``(n_vertices, 9)``.
+        mass: summed :func:`accumulate_lumped_mass`, ``(n_vertices,)``, positive.
+    """
+    return _g.curvature_from_gradient(_coords(normals), _coords(gradient_sum), _coords(mass))
+
+
+# -- serial conveniences -------------------------------------------------------------------
+
+
+def lumped_mass(x: npt.ArrayLike, cells: npt.ArrayLike) -> np.ndarray:
+    """Lumped P1 mass per vertex, ``(n_vertices,)`` (sum of ``|T| / 3``)."""
+    return _g.lumped_mass(_coords(x), _cells(cells))
+
+
+def recover_scalar_gradient(x: npt.ArrayLike, cells: npt.ArrayLike,
+                            f: npt.ArrayLike) -> np.ndarray:
+    """Lumped L2 projection of ``grad_S f`` onto P1 vectors, ``(n_vertices, 3)``.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``.
+        f: ``(n_vertices,)``.
+    """
+    return _g.recover_scalar_gradient(_coords(x), _cells(cells), _coords(f))
+
+
+def vertex_normals(x: npt.ArrayLike, cells: npt.ArrayLike,
+                   weighting: Weighting = "angle") -> np.ndarray:
+    """Unit vertex normals, ``(n_vertices, 3)``: normalised weighted sum of cell normals.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``; outward orientation gives outward normals.
+        weighting: ``"angle"`` (default, interior angle) or ``"area"`` (``|T|``).
+    """
+    return _g.vertex_normals(_coords(x), _cells(cells), _weighting(weighting))
+
+
+def curvature(x: npt.ArrayLike, cells: npt.ArrayLike, normals: npt.ArrayLike) -> Curvature:
+    """Curvature from ``B = -grad_S nu`` (lumped projection) for unit ``normals``.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``.
+        normals: unit outward ``nu``, ``(n_vertices, 3)``.
+    """
+    return _g.curvature(_coords(x), _cells(cells), _coords(normals))
+
+
+# -- measures and validation ---------------------------------------------------------------
+
+
+def measure_mesh(x: npt.ArrayLike, cells: npt.ArrayLike) -> MeshMeasures:
+    """Area, signed volume ``sum x0.(x1 x x2) / 6``, edge statistics, min quality.
+
+    Over the given cells only; edges are counted per cell (twice on a closed surface),
+    so ``edge_length_sum / edge_count`` is the mean edge length.
+    """
+    return _g.measure_mesh(_coords(x), _cells(cells))
+
+
+def triangle_qualities(x: npt.ArrayLike, cells: npt.ArrayLike) -> np.ndarray:
+    """``q = 4 sqrt(3) |T| / (l0^2 + l1^2 + l2^2)`` per cell, ``(n_cells,)``; 1 = equilateral."""
+    return _g.triangle_qualities(_coords(x), _cells(cells))
+
+
+def check_surface(x: npt.ArrayLike, cells: npt.ArrayLike) -> SurfaceCheck:
+    """Validates a whole serial closed oriented surface.
+
+    Checks, stopping at the first failure (``problem`` code): ``"empty"``,
+    ``"index_out_of_range"``, ``"non_finite_coordinates"``, ``"degenerate_triangle"``,
+    ``"duplicate_triangle"``, ``"open_surface"``, ``"non_manifold_edge"``,
+    ``"inconsistent_orientation"``, ``"non_manifold_vertex"``. ``message`` names the
+    offending indices. If all pass, ``ok`` is true and the counts,
+    ``euler_characteristic``, ``n_components``, ``signed_volume`` and ``inward`` are set
+    (inward surfaces are not rejected).
+    """
+    return _g.check_surface(_coords(x), _cells(cells))

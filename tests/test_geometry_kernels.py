@@ -1,0 +1,372 @@
+"""The C++ geometry kernels against short vectorised NumPy references (no dolfinx, no gmsh).
+
+The references use independent formulas where possible (tangential gradients through the
+pseudo-inverse of the cell Jacobian instead of the rotated-edge formula of the C++ code).
+Agreement is required to 1e-12 relative to the size of the reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fluidsurf import _geometry
+from fluidsurf import geometry
+
+RTOL = 1e-12
+
+
+# -- meshes --------------------------------------------------------------------------------
+
+
+def icosphere(levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """Subdivided icosahedron on the unit sphere, outward-oriented."""
+    t = (1.0 + 5.0**0.5) / 2.0
+    x = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t),
+         (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    x = [np.array(p, dtype=float) / np.linalg.norm(p) for p in x]
+    cells = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    for _ in range(levels):
+        mid: dict[tuple[int, int], int] = {}
+
+        def midpoint(a: int, b: int) -> int:
+            key = (min(a, b), max(a, b))
+            if key not in mid:
+                p = x[a] + x[b]
+                x.append(p / np.linalg.norm(p))
+                mid[key] = len(x) - 1
+            return mid[key]
+
+        refined = []
+        for a, b, c in cells:
+            ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+            refined += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        cells = refined
+    return np.array(x), np.array(cells, dtype=np.int32)
+
+
+@pytest.fixture(scope="module")
+def mesh():
+    """A randomly perturbed level-3 icosphere (642 vertices) and smooth vertex fields."""
+    rng = np.random.default_rng(12345)
+    x, cells = icosphere(3)
+    x = x * (1.0 + 0.05 * rng.standard_normal(len(x)))[:, None]
+    x = x + 0.01 * rng.standard_normal(x.shape)
+    normals = x / np.linalg.norm(x, axis=1)[:, None]
+    normals = normals + 0.05 * rng.standard_normal(x.shape)
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    f = np.sin(2 * x[:, 0]) + x[:, 1] * x[:, 2]
+    return np.ascontiguousarray(x), cells, np.ascontiguousarray(normals), f
+
+
+def assert_close(actual, reference, rtol=RTOL):
+    actual, reference = np.asarray(actual), np.asarray(reference)
+    assert actual.shape == reference.shape
+    scale = max(np.max(np.abs(reference)), 1e-300)
+    err = np.max(np.abs(actual - reference))
+    assert err <= rtol * scale, f"max error {err:.3e} > {rtol:g} * {scale:.3e}"
+
+
+# -- NumPy references ----------------------------------------------------------------------
+
+
+def ref_areas(x, cells):
+    p = x[cells]
+    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+
+
+def ref_mass(x, cells):
+    mass = np.zeros(len(x))
+    np.add.at(mass, cells, np.repeat(ref_areas(x, cells)[:, None] / 3.0, 3, axis=1))
+    return mass
+
+
+def ref_cell_gradients(x, cells, values):
+    """Tangential gradient on each flat cell: G = D (J^T J)^{-1} J^T, J = [x1-x0, x2-x0].
+
+    values: (n_vertices,) -> (n_cells, 3); (n_vertices, 3) -> (n_cells, 3, 3) with
+    G[c, i, j] = d values_i / d x_j.
+    """
+    p = x[cells]
+    jac = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)  # (c, 3, 2)
+    pinv = np.linalg.inv(np.einsum("cki,ckj->cij", jac, jac)) @ jac.transpose(0, 2, 1)
+    v = values[cells]  # (c, 3) or (c, 3, 3)
+    if v.ndim == 2:
+        d = np.stack([v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]], axis=1)  # (c, 2)
+        return np.einsum("ck,ckj->cj", d, pinv)
+    d = np.stack([v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]], axis=2)  # (c, 3 comps, 2)
+    return np.einsum("cik,ckj->cij", d, pinv)
+
+
+def ref_accumulate(x, cells, per_cell):
+    """sum over cells of (|T|/3) * per_cell value, added to each of the cell's vertices."""
+    weighted = per_cell.reshape(len(cells), -1) * (ref_areas(x, cells) / 3.0)[:, None]
+    out = np.zeros((len(x), weighted.shape[1]))
+    for k in range(3):
+        np.add.at(out, cells[:, k], weighted)
+    return out
+
+
+def ref_curvature(normals, gradient_sum, mass):
+    g = gradient_sum.reshape(-1, 3, 3) / mass[:, None, None]
+    p = np.eye(3)[None] - normals[:, :, None] * normals[:, None, :]
+    b = -p @ (0.5 * (g + g.transpose(0, 2, 1))) @ p
+    h = np.trace(b, axis1=1, axis2=2)
+    bb = np.sum(b * b, axis=(1, 2))
+    return b.reshape(-1, 9), h, 0.5 * (h * h - bb), bb
+
+
+def ref_vertex_normals(x, cells, weighting):
+    p = x[cells]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    twice_area = np.linalg.norm(n, axis=1)
+    unit = n / twice_area[:, None]
+    out = np.zeros_like(x)
+    for k in range(3):
+        if weighting == "area":
+            w = 0.5 * twice_area
+        else:
+            a = p[:, (k + 1) % 3] - p[:, k]
+            b = p[:, (k + 2) % 3] - p[:, k]
+            cos = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+            w = np.arccos(np.clip(cos, -1.0, 1.0))
+        np.add.at(out, cells[:, k], w[:, None] * unit)
+    return out
+
+
+def ref_qualities(x, cells):
+    p = x[cells]
+    l2 = sum(np.sum((p[:, (k + 1) % 3] - p[:, k]) ** 2, axis=1) for k in range(3))
+    return 4.0 * np.sqrt(3.0) * ref_areas(x, cells) / l2
+
+
+# -- agreement with the references ---------------------------------------------------------
+
+
+def test_lumped_mass(mesh):
+    x, cells, _, _ = mesh
+    assert_close(geometry.lumped_mass(x, cells), ref_mass(x, cells))
+    mass = np.zeros(len(x))
+    geometry.accumulate_lumped_mass(x, cells, mass)
+    assert_close(mass, ref_mass(x, cells))
+
+
+def test_scalar_gradient_recovery(mesh):
+    x, cells, _, f = mesh
+    reference = ref_accumulate(x, cells, ref_cell_gradients(x, cells, f))
+    out = np.zeros((len(x), 3))
+    geometry.accumulate_scalar_gradient(x, cells, f, out)
+    assert_close(out, reference)
+    assert_close(geometry.recover_scalar_gradient(x, cells, f),
+                 reference / ref_mass(x, cells)[:, None])
+
+
+def test_vector_gradient_and_curvature(mesh):
+    x, cells, normals, _ = mesh
+    gradient_sum = ref_accumulate(x, cells, ref_cell_gradients(x, cells, normals))
+    out = np.zeros((len(x), 9))
+    geometry.accumulate_vector_gradient(x, cells, normals, out)
+    assert_close(out, gradient_sum)
+
+    b, h, k, bb = ref_curvature(normals, gradient_sum, ref_mass(x, cells))
+    for c in (geometry.curvature_from_gradient(normals, out, ref_mass(x, cells)),
+              geometry.curvature(x, cells, normals)):
+        assert isinstance(c, geometry.Curvature)
+        assert c.shape_operator.shape == (len(x), 9) and c.mean.shape == (len(x),)
+        assert_close(c.shape_operator, b)
+        assert_close(c.mean, h)
+        assert_close(c.gauss, k)
+        assert_close(c.norm_squared, bb)
+
+
+@pytest.mark.parametrize("weighting", ["area", "angle"])
+def test_vertex_normals(mesh, weighting):
+    x, cells, _, _ = mesh
+    reference = ref_vertex_normals(x, cells, weighting)
+    out = np.zeros_like(x)
+    geometry.accumulate_vertex_normals(x, cells, weighting, out)
+    assert_close(out, reference)
+    assert_close(geometry.vertex_normals(x, cells, weighting),
+                 reference / np.linalg.norm(reference, axis=1)[:, None])
+    enum_value = getattr(geometry.NormalWeighting, weighting)
+    assert_close(geometry.vertex_normals(x, cells, enum_value),
+                 geometry.vertex_normals(x, cells, weighting))
+
+
+def test_measure_mesh_and_qualities(mesh):
+    x, cells, _, _ = mesh
+    p = x[cells]
+    lengths = np.stack([np.linalg.norm(p[:, (k + 1) % 3] - p[:, k], axis=1) for k in range(3)])
+    m = geometry.measure_mesh(x, cells)
+    assert isinstance(m, geometry.MeshMeasures)
+    assert m.area == pytest.approx(ref_areas(x, cells).sum(), rel=RTOL)
+    volume = np.sum(np.einsum("ci,ci->c", p[:, 0], np.cross(p[:, 1], p[:, 2]))) / 6.0
+    assert m.volume == pytest.approx(volume, rel=RTOL)
+    assert m.volume > 0
+    assert m.edge_length_sum == pytest.approx(lengths.sum(), rel=RTOL)
+    assert m.edge_length_max == pytest.approx(lengths.max(), rel=RTOL)
+    assert m.edge_count == 3 * len(cells) and m.n_cells == len(cells)
+    q = geometry.triangle_qualities(x, cells)
+    assert_close(q, ref_qualities(x, cells))
+    assert m.min_quality == pytest.approx(q.min(), rel=RTOL)
+    assert 0 < q.min() and q.max() <= 1.0
+
+    flipped = geometry.measure_mesh(x, cells[:, ::-1])
+    assert flipped.volume == pytest.approx(-m.volume, rel=RTOL)
+
+
+def test_update_normals(mesh):
+    x, cells, normals, f = mesh
+    mass = ref_mass(x, cells)
+    gradient_sum = ref_accumulate(x, cells, ref_cell_gradients(x, cells, f))
+    tau = 0.03
+    expected = normals - tau * gradient_sum / mass[:, None]
+    expected /= np.linalg.norm(expected, axis=1)[:, None]
+    nu = normals.copy()
+    geometry.update_normals_inplace(nu, gradient_sum, mass, tau)
+    assert_close(nu, expected)
+
+
+def test_move_vertices(mesh):
+    x, _, normals, f = mesh
+    moved = x.copy()
+    geometry.move_vertices_inplace(moved, f, normals, 0.1)
+    assert_close(moved, x + 0.1 * f[:, None] * normals)
+
+
+def test_accumulation_is_partition_independent(mesh):
+    """Two 'ranks' owning halves of the cells sum to the serial result."""
+    x, cells, normals, f = mesh
+    halves = (cells[: len(cells) // 3], cells[len(cells) // 3:])
+    mass, grad, tensor = np.zeros(len(x)), np.zeros((len(x), 3)), np.zeros((len(x), 9))
+    for part in halves:
+        geometry.accumulate_lumped_mass(x, part, mass)
+        geometry.accumulate_scalar_gradient(x, part, f, grad)
+        geometry.accumulate_vector_gradient(x, part, normals, tensor)
+    assert_close(mass, ref_mass(x, cells))
+    assert_close(grad / mass[:, None], geometry.recover_scalar_gradient(x, cells, f))
+    assert_close(geometry.curvature_from_gradient(normals, tensor, mass).mean,
+                 geometry.curvature(x, cells, normals).mean)
+
+
+def test_unit_sphere_curvature_is_close():
+    x, cells = icosphere(4)
+    c = geometry.curvature(x, cells, x)
+    assert np.max(np.abs(c.mean + 2.0)) < 5e-3
+    assert np.max(np.abs(c.gauss - 1.0)) < 5e-3
+
+
+# -- in place means in place ---------------------------------------------------------------
+
+
+def test_inplace_functions_modify_the_passed_array(mesh):
+    x, cells, normals, f = mesh
+    moved = x.copy()
+    address = moved.__array_interface__["data"][0]
+    geometry.move_vertices_inplace(moved, f, normals, 0.5)
+    assert moved.__array_interface__["data"][0] == address
+    assert not np.allclose(moved, x)
+
+    # A contiguous view of a larger buffer: the base buffer changes.
+    base = np.zeros(3 * len(x) + 6)
+    view = base[3:-3].reshape(-1, 3)
+    geometry.accumulate_vertex_normals(x, cells, "area", view)
+    assert np.any(base[3:-3] != 0) and np.all(base[:3] == 0) and np.all(base[-3:] == 0)
+
+    # Accumulation adds to what is there.
+    mass = np.ones(len(x))
+    geometry.accumulate_lumped_mass(x, cells, mass)
+    assert_close(mass, 1.0 + ref_mass(x, cells))
+
+    v = np.array([[3.0, 0.0, 4.0], [0.0, 2.0, 0.0]])
+    geometry.normalize_rows_inplace(v)
+    assert_close(v, [[0.6, 0.0, 0.8], [0.0, 1.0, 0.0]])
+
+    nu = normals.copy()
+    geometry.update_normals_inplace(nu, np.ones_like(x), ref_mass(x, cells), 1e-3)
+    assert not np.array_equal(nu, normals)
+
+
+@pytest.mark.parametrize("bad, fragment", [
+    (lambda x: x.astype(np.float32), "float32"),
+    (lambda x: np.asfortranarray(x), "C-contiguous"),
+    (lambda x: x[::2], "C-contiguous"),
+    (lambda x: x.tolist(), "list"),
+    (lambda x: x[:, :2].copy(), "(n_vertices, 3)"),
+])
+def test_inplace_arguments_are_not_coerced(mesh, bad, fragment):
+    x, _, normals, f = mesh
+    target = bad(x.copy())
+    with pytest.raises(ValueError, match="x must be") as info:
+        geometry.move_vertices_inplace(target, f, normals, 0.1)
+    assert fragment in str(info.value)
+
+
+def test_readonly_inplace_argument_is_refused(mesh):
+    x, cells, _, _ = mesh
+    mass = np.zeros(len(x))
+    mass.setflags(write=False)
+    with pytest.raises(ValueError, match="mass must be writeable"):
+        geometry.accumulate_lumped_mass(x, cells, mass)
+
+
+def test_wrong_dtype_or_shape_names_the_argument(mesh):
+    x, cells, normals, f = mesh
+    with pytest.raises(ValueError) as info:
+        _geometry.lumped_mass(x, np.zeros((10, 4), dtype=np.int64))
+    assert str(info.value) == ("cells must be an int32 array of shape (n_cells, 3), "
+                               "got int64 (10, 4)")
+    with pytest.raises(ValueError, match=r"^cells must be .*got int32 \(10, 4\)"):
+        geometry.lumped_mass(x, np.zeros((10, 4), dtype=np.int64))
+    with pytest.raises(ValueError, match="cells must be an integer array"):
+        geometry.lumped_mass(x, cells.astype(float))
+    with pytest.raises(ValueError, match="int32 range"):
+        geometry.lumped_mass(x, cells.astype(np.int64) + 2**31)
+    with pytest.raises(ValueError, match=r"^x must be .*\(n_vertices, 3\)"):
+        geometry.lumped_mass(x[:, :2], cells)
+    with pytest.raises(ValueError, match=rf"^f must be .* with {len(x)} rows"):
+        geometry.recover_scalar_gradient(x, cells, f[:-1])
+    with pytest.raises(ValueError, match=r"^normals must be"):
+        geometry.curvature(x, cells, normals[:-1])
+    with pytest.raises(ValueError, match=r"^out must be .*\(n_vertices, 9\)"):
+        geometry.accumulate_vector_gradient(x, cells, normals, np.zeros((len(x), 3)))
+    with pytest.raises(ValueError, match="weighting must be 'area' or 'angle'"):
+        geometry.vertex_normals(x, cells, "uniform")
+    bad_cells = cells.copy()
+    bad_cells[5, 2] = len(x)
+    with pytest.raises(ValueError, match=r"cells\[5, 2\]"):
+        geometry.lumped_mass(x, bad_cells)
+    rows = np.array([[2.0, 0, 0], [0, 0, 0]])
+    with pytest.raises(ValueError, match="row 1"):
+        geometry.normalize_rows_inplace(rows)
+    assert rows[0, 0] == 2.0  # left unchanged on failure
+    with pytest.raises(ValueError, match=r"mass\[0\]"):
+        geometry.curvature_from_gradient(normals, np.zeros((len(x), 9)), np.zeros(len(x)))
+
+
+# -- check_surface through Python ----------------------------------------------------------
+
+
+def test_check_surface_from_python():
+    x, cells = icosphere(2)
+    ok = geometry.check_surface(x, cells)
+    assert isinstance(ok, geometry.SurfaceCheck)
+    assert ok.ok and ok.problem == "" and ok.euler_characteristic == 2
+    assert ok.n_components == 1 and not ok.inward and ok.signed_volume > 0
+    assert ok.n_edges == 3 * len(cells) // 2 and ok.n_vertices_used == len(x)
+
+    inward = geometry.check_surface(x, cells[:, ::-1])
+    assert inward.ok and inward.inward and inward.signed_volume < 0
+
+    opened = geometry.check_surface(x, cells[1:])
+    assert not opened.ok and opened.problem == "open_surface"
+    assert "3 boundary edges" in opened.message
+
+    flipped = cells.copy()
+    flipped[7] = flipped[7, ::-1]
+    bad = geometry.check_surface(x, flipped)
+    assert bad.problem == "inconsistent_orientation" and " 7 " in bad.message
+
+    assert geometry.check_surface(x, np.zeros((0, 3), np.int32)).problem == "empty"

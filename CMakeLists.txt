@@ -23,4 +23,8 @@ set(FLUIDSURF_MODULE_OUTPUT_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fluidsurf"
 # Debian's Eigen and pybind11 only: nothing is downloaded.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
+if(FLUIDSURF_BUILD_TESTS)
+  enable_testing()
+endif()
+
 add_subdirectory(geometry_cpp)

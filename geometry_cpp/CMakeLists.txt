@@ -45,13 +45,4 @@ if(FLUIDSURF_BUILD_TESTS)
     target_compile_options(geometry_tests PRIVATE -Wall -Wextra)
   endif()
   gtest_discover_tests(geometry_tests)
-  # ctest looks for CTestTestfile.cmake in the top build directory, which CMake only writes
-  # when the top-level CMakeLists.txt calls enable_testing() (it does not). Write one that
-  # points here; if the top level ever enables testing, CMake's generated file replaces it.
-  if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
-    file(RELATIVE_PATH fluidsurf_test_subdir "${CMAKE_BINARY_DIR}" "${CMAKE_CURRENT_BINARY_DIR}")
-    file(WRITE "${CMAKE_BINARY_DIR}/CTestTestfile.cmake"
-      "# Written by geometry_cpp/CMakeLists.txt: the top level has no enable_testing().\n"
-      "subdirs(\"${fluidsurf_test_subdir}\")\n")
-  endif()
 endif()

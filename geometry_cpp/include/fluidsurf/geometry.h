@@ -35,8 +35,8 @@
 // Formula sources: lumped mass and P1 gradients are the standard P1 surface FEM of
 // Dziuk & Elliott, "Finite element methods for surface PDEs", Acta Numerica 22 (2013);
 // the normal update and the curvature recovery nu -> B = -grad_S nu are the lumped-
-// projection steps of the fluid-deformable-surface time stepping the solver uses
-// (Krause & Voigt, J. Comput. Phys., 2023): X^m = X^{m-1} + tau V nu,
+// projection steps of the scheme of Reuther, Nitschke & Voigt, "A numerical approach
+// for fluid deformable surfaces", J. Fluid Mech. (2020), Sec. 3.1: X^m = X^{m-1} + tau V nu,
 // nu^m = nu^{m-1} - tau grad_S V^{m-1}, B^m = -grad_S nu^m.
 // Vertex normal weightings: area (Gouraud-style) and angle (Thuermer & Wuethrich 1998),
 // as in libigl per_vertex_normals.

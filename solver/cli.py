@@ -20,8 +20,15 @@ SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere")
 
 
 def _quiet_logging() -> None:
-    # FFCx logs every JIT compile at INFO through the root logger.
+    # FFCx logs every JIT compile at INFO through the root logger, and a later
+    # logging.basicConfig(level=INFO) in the JIT path would win if the root logger had
+    # no handler yet: configure it first.
+    # setuptools' distutils shim also lowers the root logger's level when the JIT
+    # builds an extension, so the handler itself filters below WARNING.
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
     logging.getLogger().setLevel(logging.WARNING)
+    for handler in logging.getLogger().handlers:
+        handler.setLevel(logging.WARNING)
     for name in ("ffcx", "UFL", "FFCX", "ufl"):
         logging.getLogger(name).setLevel(logging.WARNING)
 
@@ -82,12 +89,49 @@ def _run_surface(args) -> int:
     return 0
 
 
+def _run_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "run", help="run a scene (TOML) and write measures, surfaces, plots, provenance",
+        description="Run the time stepper on a scene file. Output folder: measures.csv, "
+        "surface.pvd, PNG plots, scene.toml (resolved), provenance.json, state.npz.")
+    parser.add_argument("scene", help="scene file (TOML)")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default runs/<scene name>)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="SECTION.KEY=VALUE", help="override a scene value (repeatable)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(handler=_run_run)
+
+
+def _run_run(args) -> int:
+    import pathlib
+
+    from mpi4py import MPI
+
+    from fluidsurf.solver.run import run_scene
+    from fluidsurf.solver.scene import load_scene
+    from fluidsurf.solver.simulation import SimulationFailure
+
+    scene = load_scene(args.scene, args.overrides)
+    out = args.out or str(pathlib.Path("runs") / pathlib.Path(args.scene).stem)
+    try:
+        run_scene(scene, out, MPI.COMM_WORLD, progress=not args.quiet,
+                  command=sys.argv)
+    except SimulationFailure as error:
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"fluidsurf: run failed: {error}; output so far and the last good state "
+                  f"are in {out}", file=sys.stderr)
+        return 3
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fluidsurf", description="Fluid deformable surfaces: surface Navier-Stokes "
         "with Helfrich bending on evolving triangulated surfaces.")
     subparsers = parser.add_subparsers(dest="command", required=True)
     _surface_parser(subparsers)
+    _run_parser(subparsers)
     return parser
 
 

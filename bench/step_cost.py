@@ -1,0 +1,77 @@
+"""Benchmark: cost of one time step of a scene, split into geometry, assembly, solve.
+
+Runs `--steps` steps of the scene (after `--warmup` steps that are not timed: JIT,
+first factorisation), and prints one JSON object with median per-step times in ms,
+the problem size, the solver method and the machine.
+
+    .venv/bin/python bench/step_cost.py demos/perturbed_sphere.toml [--set solver.method=direct]
+    mpirun -n 2 .venv/bin/python bench/step_cost.py demos/perturbed_sphere.toml
+"""
+
+import argparse
+import json
+import logging
+import platform
+import time
+
+import numpy as np
+from mpi4py import MPI
+
+from fluidsurf.solver.scene import load_scene
+from fluidsurf.solver.simulation import Simulation
+
+
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def main():
+    logging.basicConfig(level=logging.WARNING)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene")
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--warmup", type=int, default=3)
+    args = parser.parse_args()
+    comm = MPI.COMM_WORLD
+    scene = load_scene(args.scene, args.overrides)
+    simulation = Simulation(scene, comm)
+    for _ in range(args.warmup):
+        simulation.step()
+    samples = {"geometry": [], "assembly": [], "solve": [], "total": []}
+    factorizations = simulation.solver.total.factorizations
+    iterations = []
+    for _ in range(args.steps):
+        before = dict(vars(simulation.times))
+        comm.Barrier()
+        start = time.perf_counter()
+        simulation.step()
+        comm.Barrier()
+        samples["total"].append(time.perf_counter() - start)
+        for key in ("geometry", "assembly", "solve"):
+            samples[key].append(getattr(simulation.times, key) - before[key])
+        iterations.append(simulation.last_stats.iterations)
+    if comm.rank == 0:
+        report = simulation.geometry.report()
+        print(json.dumps({
+            "benchmark": "time step", "scene": args.scene, "overrides": args.overrides,
+            "ranks": comm.size, "vertices": report.vertices,
+            "unknowns": int(simulation.A.getSize()[0]), "fields": simulation.fields,
+            "solver": scene.solver.method, "steps_timed": args.steps,
+            "median_ms": {k: round(1e3 * float(np.median(v)), 2) for k, v in samples.items()},
+            "mean_total_ms": round(1e3 * float(np.mean(samples["total"])), 2),
+            "factorizations_in_timed_steps": simulation.solver.total.factorizations - factorizations,
+            "median_ksp_iterations": float(np.median(iterations)),
+            "cpu": cpu_name(), "machine": platform.machine(),
+        }, indent=2))
+
+
+if __name__ == "__main__":
+    main()

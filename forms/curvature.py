@@ -1,0 +1,33 @@
+r"""The implicit mean curvature H* (bending = "implicit"), the row of test function phi.
+
+H* is the mean curvature at t^m + tau predicted from the normal motion being solved
+for: under normal velocity V, with these conventions (outward nu, H = tr B, unit
+sphere H = -2), d_t H = Lap_S V + ||B||^2 V. Weakly:
+
+    (H*, phi) + tau (grad V, grad phi) - tau (||B||^2 V, phi) = (H^m, phi).
+
+The normal equation then uses (1/Be)(grad H*, grad alpha) for the -Lap_S H part of the
+Helfrich force, which makes the stiff fourth-order part implicit (a tau Lap_S^2 V
+term on the left): method.md, finding 4, found this removes the need for the
+artificial diffusion D.
+"""
+
+from __future__ import annotations
+
+import ufl
+
+from fluidsurf.forms.common import Choices, GeometryCoefficients, Parameters, Unknowns, add
+
+
+def implicit_curvature_row(unknowns: Unknowns, geometry: GeometryCoefficients,
+                           parameters: Parameters, choices: Choices, dx):
+    """Bilinear forms {trial field: form} and the linear form of the H* row."""
+    H_star, phi = unknowns.trial["H"], unknowns.test["H"]
+    V = unknowns.trial["V"]
+    tau = parameters.tau
+    a: dict = {}
+    add(a, "H", H_star * phi * dx)
+    add(a, "V", tau * ufl.inner(ufl.grad(V), ufl.grad(phi)) * dx)
+    add(a, "V", -tau * geometry.norm_squared * V * phi * dx)
+    L = geometry.mean_curvature * phi * dx
+    return a, L

@@ -1,0 +1,87 @@
+"""Run a scene: the time loop with output, progress, and failure handling.
+
+A failing step (KSP not converged, non-finite solution) stops the run with an error
+that names the step, the time and the cause; the output written so far and the last
+good state (state.npz, from the last output step) stay in the folder, and
+provenance.json records status "failed" with the error.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from mpi4py import MPI
+
+from fluidsurf.solver.run_output import RunOutput
+from fluidsurf.solver.scene import Scene
+from fluidsurf.solver.simulation import Simulation, SimulationFailure
+
+
+def _progress_line(row: dict, per_step: float, remaining_steps: int, area0: float) -> str:
+    eta = per_step * remaining_steps
+    return (f"step {row['step']:6d}  t {row['t']:8.4f}  E_N {row['E_N']:.4e}  "
+            f"E_T {row['E_T']:.4e}  sigma_S {row['sigma_S']:.4e}  "
+            f"dA/A0 {row['area'] / area0 - 1:+.2e}  drift {row['normal_drift_deg']:5.2f} deg  "
+            f"its {row['ksp_its']:3d}  {1e3 * per_step:7.1f} ms/step  ETA {eta:7.1f} s")
+
+
+def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
+              progress: bool = True, command: list[str] | None = None) -> list[dict]:
+    """Run `scene` to t_end writing into out_dir; returns the measure rows."""
+    start = time.perf_counter()
+    simulation = Simulation(scene, comm)
+    output = RunOutput(out_dir, simulation, command)
+    settings = scene.output
+    pvd_every = settings.pvd_every or settings.every
+    n_steps = max(1, int(round(scene.time.t_end / scene.time.tau)))
+    talk = progress and comm.rank == 0
+
+    def record():
+        written = time.perf_counter()
+        row = simulation.measures()
+        row["wall_s"] = time.perf_counter() - start
+        output.write_measures(row)
+        if simulation.step_index % pvd_every == 0:
+            output.write_surface()
+        if settings.checkpoint:
+            output.write_state()
+        simulation.times.output += time.perf_counter() - written
+        return row
+
+    area0 = simulation.parameters.A0.value
+    if talk:
+        print(f"fluidsurf: {scene.source}: {simulation.A.getSize()[0]} unknowns "
+              f"({', '.join(simulation.fields)}), {n_steps} steps of tau = {scene.time.tau:g}, "
+              f"preset {simulation.numerics['preset']}, {comm.size} rank(s)", flush=True)
+    row = record()
+    loop_start = time.perf_counter()
+    try:
+        for _ in range(n_steps):
+            simulation.step()
+            if simulation.step_index % settings.every == 0 or simulation.step_index == n_steps:
+                row = record()
+                per_step = (time.perf_counter() - loop_start) / simulation.step_index
+                if talk:
+                    print(_progress_line(row, per_step, n_steps - simulation.step_index, area0),
+                          flush=True)
+                if not all(math.isfinite(row[k]) for k in ("E_N", "E_T", "area")):
+                    raise SimulationFailure(f"step {simulation.step_index} (t = "
+                                            f"{simulation.t:.6g}): non-finite measures")
+    except SimulationFailure as error:
+        output.close("failed", time.perf_counter() - start, str(error))
+        raise
+    except BaseException as error:  # KeyboardInterrupt included: keep what we have
+        output.close("interrupted", time.perf_counter() - start, repr(error))
+        raise
+    output.close("done", time.perf_counter() - start)
+    if talk:
+        times = simulation.times
+        steps = max(simulation.step_index, 1)
+        print(f"fluidsurf: done in {time.perf_counter() - start:.1f} s; per step: geometry "
+              f"{1e3 * times.geometry / steps:.1f} ms, assembly {1e3 * times.assembly / steps:.1f} "
+              f"ms, solve {1e3 * times.solve / steps:.1f} ms; output total {times.output:.1f} s; "
+              f"{simulation.solver.total.factorizations} factorisation(s). Output in {out_dir}",
+              file=sys.stdout, flush=True)
+    return output.rows

@@ -1,0 +1,243 @@
+"""What a run leaves in its output folder.
+
+    measures.csv      a row per output step (MEASURE_COLUMNS, then extras), flushed
+    surface.pvd       ParaView series of the moving surface with V, v, p, H, nu
+    state.npz         the last good state (x, cells, nu, V, v, p, t, step), gathered
+                      on rank 0 in the input vertex numbering, written atomically
+    scene.toml        the scene as run: every default filled, numerics resolved
+    provenance.json   version, git commit, dolfinx/PETSc versions, mesh statistics,
+                      resolved numerics, ranks, wall time, status (running|done|failed)
+    *.png             plots of the measures (matplotlib, if installed)
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import os
+import pathlib
+import platform
+import subprocess
+
+import numpy as np
+
+MEASURE_COLUMNS = ("step", "t", "E_T", "E_N", "sigma_S", "div_error", "area", "volume",
+                   "extent_x", "extent_y", "extent_z", "L_x", "L_y", "L_z",
+                   "normal_drift_deg", "ksp_its", "wall_s")
+
+
+def git_commit() -> str | None:
+    here = pathlib.Path(__file__).resolve().parent
+    try:
+        result = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"],
+                                capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if result.returncode != 0:
+        return None
+    dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain"],
+                           capture_output=True, text=True, timeout=10).stdout.strip()
+    return result.stdout.strip() + ("-dirty" if dirty else "")
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")
+
+
+def scene_to_toml(data: dict) -> str:
+    """The resolved scene as TOML (plain values, one level of sub-tables)."""
+    lines = []
+    for section, table in data.items():
+        lines.append(f"[{section}]")
+        nested = {}
+        for key, value in table.items():
+            if isinstance(value, dict):
+                nested[key] = value
+            elif value is not None:
+                lines.append(f"{key} = {_toml_value(value)}")
+        for key, sub in nested.items():
+            lines.append(f"[{section}.{key}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in sub.items()]
+        lines.append("")
+    return "\n".join(lines)
+
+
+class RunOutput:
+    """The output folder of one run; every method is collective, rank 0 writes files."""
+
+    def __init__(self, directory: str, simulation, command: list[str] | None = None):
+        self.simulation = simulation
+        self.comm = simulation.comm
+        self.directory = pathlib.Path(directory)
+        self.rank0 = self.comm.rank == 0
+        if self.rank0:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        self.comm.Barrier()
+        self.started = datetime.datetime.now(datetime.timezone.utc)
+        self.command = command or []
+        self.rows: list[dict] = []
+        self._csv = None
+        self._pvd = None
+        if self.rank0:
+            self._csv_file = open(self.directory / "measures.csv", "w", newline="")
+            self._csv = None
+        self.write_scene()
+        self.write_provenance("running", wall_s=0.0)
+
+    # -- files ---------------------------------------------------------------------
+
+    def write_scene(self):
+        if self.rank0:
+            text = scene_to_toml(self.simulation.scene.as_dict())
+            (self.directory / "scene.toml").write_text(text)
+
+    def write_provenance(self, status: str, wall_s: float, error: str | None = None):
+        simulation = self.simulation
+        report = simulation.geometry.report()
+        if not self.rank0:
+            return
+        import dolfinx
+        from petsc4py import PETSc
+
+        import fluidsurf
+
+        provenance = {
+            "fluidsurf_version": fluidsurf.__version__,
+            "git_commit": git_commit(),
+            "dolfinx_version": dolfinx.__version__,
+            "petsc_version": ".".join(map(str, PETSc.Sys.getVersion())),
+            "python": platform.python_version(),
+            "machine": platform.node(), "cpu_count": os.cpu_count(),
+            "ranks": self.comm.size,
+            "command": self.command,
+            "started_utc": self.started.isoformat(),
+            "status": status, "error": error,
+            "wall_s": wall_s,
+            "steps": simulation.step_index, "t": simulation.t,
+            "mesh": {"vertices": report.vertices, "cells": report.cells, "h_max": report.h_max,
+                     "h_mean": report.h_mean, "area": report.area, "volume": report.volume,
+                     "min_quality": report.min_quality,
+                     "euler_characteristic": report.euler_characteristic,
+                     "normal_source": simulation.surface.normal_source},
+            "numerics": simulation.numerics,
+            "active_fields": simulation.fields,
+            "unknowns": int(simulation.A.getSize()[0]),
+            "solver": {"method": simulation.scene.solver.method,
+                       "factorizations": simulation.solver.total.factorizations,
+                       "iterations": simulation.solver.total.iterations},
+            "time_split_s": {"geometry": simulation.times.geometry,
+                             "assembly": simulation.times.assembly,
+                             "solve": simulation.times.solve,
+                             "output": simulation.times.output},
+        }
+        target = self.directory / "provenance.json"
+        target.with_suffix(".tmp").write_text(json.dumps(provenance, indent=2))
+        os.replace(target.with_suffix(".tmp"), target)
+
+    def write_measures(self, row: dict):
+        self.rows.append(row)
+        if not self.rank0:
+            return
+        if self._csv is None:
+            extras = [key for key in row if key not in MEASURE_COLUMNS]
+            self._csv = csv.DictWriter(self._csv_file, fieldnames=list(MEASURE_COLUMNS) + extras)
+            self._csv.writeheader()
+        self._csv.writerow({key: row.get(key) for key in self._csv.fieldnames})
+        self._csv_file.flush()
+
+    def write_surface(self):
+        from dolfinx import io
+
+        simulation = self.simulation
+        if self._pvd is None:
+            self._pvd = io.VTKFile(self.comm, str(self.directory / "surface.pvd"), "w")
+        self._pvd.write_function([simulation.V, simulation.v, simulation.p,
+                                  simulation.mean_curvature, simulation.normal], simulation.t)
+
+    def write_state(self):
+        """The last good state, atomically (a crash mid-write keeps the previous one)."""
+        from fluidsurf.solver.surface_report import gather_vertex_data
+
+        simulation = self.simulation
+        n = simulation.geometry.n_local
+        gathered = gather_vertex_data(simulation.surface, {
+            "nu": simulation.normals, "V": simulation.V.x.array[:n],
+            "v": simulation.v.x.array[: 3 * n].reshape(-1, 3), "p": simulation.p.x.array[:n]})
+        if gathered is None:
+            return
+        x, cells, fields = gathered
+        target = self.directory / "state.npz"
+        temporary = self.directory / "state.tmp.npz"
+        np.savez(temporary, x=x, cells=cells, t=simulation.t, step=simulation.step_index,
+                 **fields)
+        os.replace(temporary, target)
+
+    def close(self, status: str, wall_s: float, error: str | None = None):
+        if self._pvd is not None:
+            self._pvd.close()
+            self._pvd = None
+        self.write_provenance(status, wall_s, error)
+        if self.rank0:
+            self._csv_file.close()
+            if self.simulation.scene.output.plots and self.rows:
+                plot_measures(self.rows, self.directory)
+
+
+def plot_measures(rows: list[dict], directory: pathlib.Path) -> list[pathlib.Path]:
+    """PNG plots of the measures; says so and returns [] if matplotlib is missing."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("fluidsurf: matplotlib is not installed; no plots written")
+        return []
+    data = {key: np.array([row[key] for row in rows], dtype=float) for key in rows[0]}
+    t = data["t"]
+    written = []
+
+    def save(figure, name):
+        figure.tight_layout()
+        path = directory / name
+        figure.savefig(path, dpi=110)
+        plt.close(figure)
+        written.append(path)
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    axes[0].plot(t, data["E_T"], label="E_T")
+    axes[0].plot(t, data["E_N"], label="E_N")
+    axes[0].plot(t, data["E_T"] + data["E_N"], "k--", label="E_T + E_N")
+    axes[0].set_xlabel("t"), axes[0].set_ylabel("kinetic energy"), axes[0].legend()
+    axes[1].plot(data["E_N"], data["E_T"])
+    axes[1].set_xlabel("E_N"), axes[1].set_ylabel("E_T")
+    save(figure, "energies.png")
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    axes[0].semilogy(t, np.maximum(data["sigma_S"], 1e-16))
+    axes[0].set_xlabel("t"), axes[0].set_ylabel("sigma_S")
+    axes[1].plot(t, data["area"] / data["area"][0] - 1, label="area / A0 - 1")
+    axes[1].plot(t, data["volume"] / data["volume"][0] - 1, label="volume / V0 - 1")
+    axes[1].set_xlabel("t"), axes[1].legend()
+    save(figure, "shape.png")
+
+    figure, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for axis in "xyz":
+        axes[0].plot(t, data[f"extent_{axis}"], label=f"extent {axis}")
+    axes[0].set_xlabel("t"), axes[0].legend()
+    for axis in "xyz":
+        axes[1].plot(t, data[f"L_{axis}"], label=f"L_{axis}")
+    axes[1].set_xlabel("t"), axes[1].set_ylabel("angular momentum"), axes[1].legend()
+    axes[2].plot(t, data["normal_drift_deg"])
+    axes[2].set_xlabel("t"), axes[2].set_ylabel("normal drift (deg)")
+    save(figure, "extents_momentum_drift.png")
+    return written

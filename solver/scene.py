@@ -1,0 +1,283 @@
+"""Scenes: a TOML file -> validated frozen dataclasses -> the solver.
+
+    [surface]    kind, h, shape parameters or path, normals      (SurfaceSpec)
+    [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
+    [model]      Re, Be, omega_t, omega_a
+    [numerics]   preset = "converged" | "paper", then any single choice overridden
+    [time]       tau, t_end
+    [output]     every, pvd_every, plots, checkpoint
+    [solver]     method, rtol, refactor_iterations, petsc_options
+
+Unknown sections and keys, wrong types and out-of-range values raise InputError
+naming the file, the key, the value and what is allowed, before any mesh is built.
+`--set section.key=value` overrides are applied first (values parsed as TOML).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+import tomllib
+import types
+import typing
+
+from fluidsurf.solver.errors import InputError
+from fluidsurf.solver.surfaces import SurfaceSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class Initial:
+    """Initial velocity: V = 0, p = 0, and v from the choice below (made tangential)."""
+
+    velocity: str = "zero"                     # zero | killing | formula
+    axis: tuple = (0.0, -1.0, 0.0)             # killing: v = angular_velocity * axis x X
+    angular_velocity: float = 1.0
+    formula: tuple = ("0", "0", "0")           # numpy expressions in x, y, z
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """Physical parameters (paper Section 4 defaults)."""
+
+    Re: float = 1.0
+    Be: float = 2.0
+    omega_t: float = 1e5
+    omega_a: float = 1e3
+
+
+@dataclasses.dataclass(frozen=True)
+class Numerics:
+    """Numerical choices; `preset` fills every one not set explicitly.
+
+    Attributes:
+        preset: "converged" (default) or "paper".
+        D: artificial diffusion on the increment of V (paper: 62.5).
+        bending: "implicit" | "explicit".
+        viscous: "covariant" | "cartesian".
+        area_constraint: "discrete-divergence" | "curvature".
+        area_penalty: include the omega_a penalty term.
+        area_correction: the constraint restores the initial area each step.
+        normal: "evolved" (paper step 2) | "mesh" (angle-weighted normals of S^m).
+        inertia: "oseen" | "newton".
+        quadrature_degree: of every integral.
+    """
+
+    preset: str = "converged"
+    D: float | None = None
+    bending: str | None = None
+    viscous: str | None = None
+    area_constraint: str | None = None
+    area_penalty: bool | None = None
+    area_correction: bool | None = None
+    normal: str | None = None
+    inertia: str | None = None
+    quadrature_degree: int | None = None
+
+
+PRESETS = {
+    # The closest reading of the printed scheme that runs the paper's benchmarks.
+    "paper": dict(D=62.5, bending="explicit", viscous="cartesian", area_constraint="curvature",
+                  area_penalty=True, area_correction=False, normal="evolved", inertia="oseen", quadrature_degree=4),
+    # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
+    "converged": dict(D=0.0, bending="implicit", viscous="covariant",
+                      area_constraint="discrete-divergence", area_penalty=False,
+                      area_correction=True, normal="evolved", inertia="oseen", quadrature_degree=4),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Time:
+    tau: float = 4.9e-3
+    t_end: float = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Output:
+    every: int = 10          # measures.csv row every N steps
+    pvd_every: int = 0       # surface.pvd frame every N steps (0: at `every`)
+    plots: bool = True
+    checkpoint: bool = True  # last good state (state.npz) at every output step
+
+
+@dataclasses.dataclass(frozen=True)
+class Solver:
+    """Linear solver of the monolithic system.
+
+    method: "direct" (MUMPS LU every step), "lagged-lu" (GMRES preconditioned by a
+        MUMPS LU refactorised only when GMRES needs more than `refactor_iterations`),
+        or "petsc" (only `petsc_options`, prefix-free PETSc options).
+    """
+
+    method: str = "direct"
+    rtol: float = 1e-10
+    refactor_iterations: int = 30
+    petsc_options: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    surface: SurfaceSpec
+    initial: Initial
+    model: Model
+    numerics: Numerics
+    time: Time
+    output: Output
+    solver: Solver
+    source: str = "<scene>"
+
+    def resolved_numerics(self) -> dict:
+        """The preset with the explicitly set choices applied on top."""
+        choices = dict(PRESETS[self.numerics.preset])
+        for key, value in dataclasses.asdict(self.numerics).items():
+            if key != "preset" and value is not None:
+                choices[key] = value
+        choices["preset"] = self.numerics.preset
+        return choices
+
+    def as_dict(self) -> dict:
+        """The scene with every default filled in and the numerics resolved."""
+        data = {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+        data["numerics"] = self.resolved_numerics()
+        data["surface"] = {k: v for k, v in data["surface"].items() if v is not None}
+        return data
+
+
+SECTIONS = {"surface": SurfaceSpec, "initial": Initial, "model": Model, "numerics": Numerics,
+            "time": Time, "output": Output, "solver": Solver}
+
+# (condition, allowed) per key; conditions see the value only.
+RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
+    ("initial", "velocity"): (lambda v: v in ("zero", "killing", "formula"),
+                              "zero | killing | formula"),
+    ("initial", "angular_velocity"): (math.isfinite, "a finite number"),
+    ("model", "Re"): (lambda v: v > 0, "Re > 0"),
+    ("model", "Be"): (lambda v: v > 0, "Be > 0"),
+    ("model", "omega_t"): (lambda v: v >= 0, "omega_t >= 0"),
+    ("model", "omega_a"): (lambda v: v >= 0, "omega_a >= 0"),
+    ("numerics", "preset"): (lambda v: v in PRESETS, "converged | paper"),
+    ("numerics", "D"): (lambda v: v >= 0, "D >= 0"),
+    ("numerics", "bending"): (lambda v: v in ("implicit", "explicit"), "implicit | explicit"),
+    ("numerics", "viscous"): (lambda v: v in ("covariant", "cartesian"), "covariant | cartesian"),
+    ("numerics", "area_constraint"): (lambda v: v in ("discrete-divergence", "curvature"),
+                                      "discrete-divergence | curvature"),
+    ("numerics", "normal"): (lambda v: v in ("evolved", "mesh"), "evolved | mesh"),
+    ("numerics", "inertia"): (lambda v: v in ("oseen", "newton"), "oseen | newton"),
+    ("numerics", "quadrature_degree"): (lambda v: 1 <= v <= 10, "1 <= quadrature_degree <= 10"),
+    ("time", "tau"): (lambda v: v > 0, "tau > 0"),
+    ("time", "t_end"): (lambda v: v > 0, "t_end > 0"),
+    ("output", "every"): (lambda v: v >= 1, "every >= 1"),
+    ("output", "pvd_every"): (lambda v: v >= 0, "pvd_every >= 0"),
+    ("solver", "method"): (lambda v: v in ("direct", "lagged-lu", "petsc"),
+                           "direct | lagged-lu | petsc"),
+    ("solver", "rtol"): (lambda v: 0 < v < 1, "0 < rtol < 1"),
+    ("solver", "refactor_iterations"): (lambda v: v >= 1, "refactor_iterations >= 1"),
+}
+
+
+def _type_of(cls, name):
+    hints = typing.get_type_hints(cls)
+    return hints[name]
+
+
+def _coerce(source: str, section: str, key: str, value, annotation):
+    """Check a TOML value against the dataclass field's type."""
+    where = f"{source}: [{section}] {key} = {value!r}"
+    is_union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
+    allowed = typing.get_args(annotation) if is_union else (annotation,)
+    allowed = [a for a in allowed if a is not type(None)]
+    for kind in allowed:
+        if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if kind is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if kind is bool and isinstance(value, bool):
+            return value
+        if kind is str and isinstance(value, str):
+            return value
+        if kind is tuple and isinstance(value, list):
+            return tuple(value)
+        if kind is dict and isinstance(value, dict):
+            return dict(value)
+    names = " or ".join(getattr(k, "__name__", str(k)) for k in allowed)
+    raise InputError(f"{where} has the wrong type: expected {names}")
+
+
+def _section(source: str, name: str, table: dict):
+    cls = SECTIONS[name]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in table.items():
+        if key not in fields:
+            raise InputError(f"{source}: unknown key [{name}] {key}; allowed keys: "
+                             + ", ".join(sorted(fields)))
+        value = _coerce(source, name, key, value, _type_of(cls, key))
+        check = RANGES.get((name, key))
+        if check is not None and not check[0](value):
+            raise InputError(f"{source}: [{name}] {key} = {value!r} is out of range: "
+                             f"allowed {check[1]}")
+        values[key] = value
+    if name == "initial":
+        for key, length in (("axis", 3), ("formula", 3)):
+            if key in values and len(values[key]) != length:
+                raise InputError(f"{source}: [initial] {key} needs {length} entries, got "
+                                 f"{len(values[key])}")
+        if "axis" in values:
+            values["axis"] = tuple(float(a) for a in values["axis"])
+            if not any(values["axis"]):
+                raise InputError(f"{source}: [initial] axis = {list(values['axis'])} is zero")
+    if name == "surface":
+        try:
+            return SurfaceSpec(**values)
+        except InputError as error:
+            raise InputError(f"{source}: [{error}".replace("[surface.", "[surface] ", 1)) from None
+    return cls(**values)
+
+
+def parse_override(text: str) -> tuple[str, str, object]:
+    """'section.key=value' -> (section, key, value), the value read as TOML."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise InputError(f"--set {text!r}: expected section.key=value")
+    path, raw = text.split("=", 1)
+    section, key = path.strip().split(".", 1)
+    try:
+        value = tomllib.loads(f"value = {raw.strip()}")["value"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return section, key.strip(), value
+
+
+def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
+    """Validate a scene given as nested dicts (a parsed TOML file)."""
+    data = {name: dict(table) if isinstance(table, dict) else table
+            for name, table in data.items()}
+    for text in overrides:
+        section, key, value = parse_override(text)
+        data.setdefault(section, {})
+        if not isinstance(data[section], dict):
+            raise InputError(f"--set {text!r}: {section} is not a section")
+        data[section][key] = value
+    for name, table in data.items():
+        if name not in SECTIONS:
+            raise InputError(f"{source}: unknown section [{name}]; allowed: "
+                             + ", ".join(SECTIONS))
+        if not isinstance(table, dict):
+            raise InputError(f"{source}: {name} must be a section [{name}], got {table!r}")
+    if "path" in data.get("surface", {}) and source not in ("<scene>",):
+        path = pathlib.Path(data["surface"]["path"])
+        if not path.is_absolute():
+            data["surface"]["path"] = str((pathlib.Path(source).parent / path).resolve())
+    sections = {name: _section(source, name, data.get(name, {})) for name in SECTIONS}
+    return Scene(**sections, source=source)
+
+
+def load_scene(path: str, overrides=()) -> Scene:
+    """Read and validate a scene file."""
+    file = pathlib.Path(path)
+    if not file.is_file():
+        raise InputError(f"{path}: no such scene file")
+    try:
+        data = tomllib.loads(file.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise InputError(f"{path}: not valid TOML ({error})") from None
+    return scene_from_dict(data, str(file), overrides)

@@ -1,0 +1,298 @@
+"""The time loop of the paper's scheme (Section 3.1, steps 1-5) for one scene.
+
+Per step m:
+  1-3. geometry (C++, solver/vertex_geometry.py): X^m = X^(m-1) + tau V^(m-1) nu^(m-1);
+       nu^m = normalise(nu^(m-1) - tau grad_S V^(m-1)) ("evolved") or the vertex normals
+       of S^m ("mesh"); B, H, K, ||B||^2 at the vertices of S^m from nu^m.
+  4.   assemble the monolithic block system in (V, v*, p[, H*]) into the matrix and
+       vector allocated once, solve it (solver/linear_solver.py), check the solve.
+  5.   v^m = v* - tau grad_S p^m, recovered at the vertices.
+Measures every `output.every` steps, output as described in solver/output_run.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from dolfinx.cpp.la.petsc import get_local_vectors, scatter_local_vectors
+from dolfinx.cpp.fem.petsc import create_vector_block
+from dolfinx.fem.petsc import assemble_matrix_block, create_matrix_block
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fluidsurf.forms import common
+from fluidsurf.forms.curvature import implicit_curvature_row
+from fluidsurf.forms.measures import measure_forms
+from fluidsurf.forms.normal_velocity import normal_velocity_row
+from fluidsurf.forms.pressure import pressure_row
+from fluidsurf.forms.tangential_velocity import tangential_velocity_row
+from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure
+from fluidsurf.solver.scene import Scene
+from fluidsurf.solver.surfaces import Surface, create_surface
+
+
+class SimulationFailure(RuntimeError):
+    """A step failed: the message names the step, the time and the cause."""
+
+
+def initial_tangential_velocity(scene: Scene, x: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """v(t=0) at the vertices, projected onto the tangent planes of the normal field."""
+    initial = scene.initial
+    if initial.velocity == "zero":
+        return np.zeros_like(x)
+    if initial.velocity == "killing":
+        axis = np.asarray(initial.axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        velocity = initial.angular_velocity * np.cross(axis, x)
+    else:
+        namespace = {name: getattr(np, name) for name in ("sin", "cos", "exp", "sqrt", "pi",
+                                                            "arctan2", "tanh", "abs")}
+        namespace.update(x=x[:, 0], y=x[:, 1], z=x[:, 2], np=np)
+        velocity = np.column_stack([
+            np.broadcast_to(np.asarray(eval(expression, {"__builtins__": {}}, namespace),  # noqa: S307
+                                       dtype=float), (len(x),))
+            for expression in initial.formula])
+    return velocity - np.sum(velocity * normals, axis=1)[:, None] * normals
+
+
+@dataclasses.dataclass
+class StepTimes:
+    geometry: float = 0.0
+    assembly: float = 0.0
+    solve: float = 0.0
+    output: float = 0.0
+
+
+class Simulation:
+    """State, forms and solver of one scene; `step()` advances by tau."""
+
+    def __init__(self, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD,
+                 surface: Surface | None = None):
+        self.scene = scene
+        self.comm = comm
+        self.numerics = scene.resolved_numerics()
+        self.surface = surface or create_surface(scene.surface, comm)
+        self.geometry = self.surface.vertex_geometry
+        mesh = self.mesh = self.surface.mesh
+
+        self.scalar_space = self.geometry.scalar_space
+        self.vector_space = fem.VectorFunctionSpace(mesh, ("Lagrange", 1), dim=3)
+        self.tensor_space = fem.TensorFunctionSpace(mesh, ("Lagrange", 1), shape=(3, 3))
+        for space in (self.vector_space, self.tensor_space):
+            if not np.array_equal(space.dofmap.list.array, self.scalar_space.dofmap.list.array):
+                raise RuntimeError("blocked P1 spaces do not share the scalar P1 dof layout")
+
+        def function(space, name):
+            return fem.Function(space, name=name)
+
+        S, W, T = self.scalar_space, self.vector_space, self.tensor_space
+        self.normal = function(W, "nu")
+        self.shape_operator = function(T, "B")
+        self.mean_curvature = function(S, "H")
+        self.gauss_curvature = function(S, "K")
+        self.norm_squared = function(S, "B2")
+        self.V = function(S, "V")
+        self.v = function(W, "v")
+        self.p = function(S, "p")
+        self.v_star = function(W, "v_star")
+        self.H_star = function(S, "H_star")
+        self.V_old = function(S, "V_old")
+        self.v_old = function(W, "v_old")
+
+        model = scene.model
+        constant = lambda value: fem.Constant(mesh, PETSc.ScalarType(value))  # noqa: E731
+        self.parameters = common.Parameters(
+            Re=constant(model.Re), Be=constant(model.Be), tau=constant(scene.time.tau),
+            D=constant(self.numerics["D"]), omega_t=constant(model.omega_t),
+            omega_a=constant(model.omega_a), A0=constant(1.0), A=constant(1.0))
+        self.sphere_curvature = constant(-2.0)
+        self.choices = common.Choices(
+            viscous=self.numerics["viscous"], bending=self.numerics["bending"],
+            area_constraint=self.numerics["area_constraint"],
+            area_penalty=self.numerics["area_penalty"],
+            area_correction=self.numerics["area_correction"], inertia=self.numerics["inertia"],
+            quadrature_degree=self.numerics["quadrature_degree"])
+
+        # State at t = 0.
+        self.normals = self.surface.normals.copy()
+        self.t, self.step_index = 0.0, 0
+        self._update_geometry_coefficients()
+        self.v_old.x.array[:] = initial_tangential_velocity(
+            scene, self.geometry.x, self.normals).ravel()
+        self.v.x.array[:] = self.v_old.x.array
+        self.parameters.A0.value = self.geometry.report().area
+        self.parameters.A.value = self.parameters.A0.value
+
+        self._build_system()
+        self.times = StepTimes()
+        self.last_stats = None
+
+    # -- forms and the block system ------------------------------------------------
+
+    def active_fields(self) -> list[str]:
+        fields = ["V", "v", "p"]
+        if self.choices.bending == "implicit":
+            fields.append("H")
+        return fields
+
+    def _build_system(self):
+        fields = self.active_fields()
+        spaces = {"V": self.scalar_space, "v": self.vector_space, "p": self.scalar_space,
+                  "H": self.scalar_space}
+        unknowns = common.Unknowns(
+            trial={f: ufl.TrialFunction(spaces[f]) for f in fields},
+            test={f: ufl.TestFunction(spaces[f]) for f in fields})
+        geometry = common.GeometryCoefficients(
+            normal=self.normal, shape_operator=self.shape_operator,
+            mean_curvature=self.mean_curvature, gauss_curvature=self.gauss_curvature,
+            norm_squared=self.norm_squared)
+        previous = common.PreviousState(normal_velocity=self.V_old, tangential_velocity=self.v_old)
+        dx = common.measure(self.mesh, self.choices)
+        rows = {
+            "V": normal_velocity_row(unknowns, geometry, previous, self.parameters,
+                                     self.choices, dx),
+            "v": tangential_velocity_row(unknowns, geometry, previous, self.parameters,
+                                         self.choices, dx),
+            "p": pressure_row(unknowns, geometry, self.parameters, self.choices, dx),
+        }
+        if "H" in fields:
+            rows["H"] = implicit_curvature_row(unknowns, geometry, self.parameters,
+                                               self.choices, dx)
+        self.fields = fields
+        self.field_spaces = [spaces[f] for f in fields]
+        self.a = [[fem.form(rows[i][0][j]) if rows[i][0].get(j) is not None else None
+                   for j in fields] for i in fields]
+        self.L = [fem.form(rows[i][1]) if rows[i][1] is not None else None for i in fields]
+        self.maps = [(space.dofmap.index_map, space.dofmap.index_map_bs)
+                     for space in self.field_spaces]
+        self.A = create_matrix_block(self.a)
+        self.b = create_vector_block(self.maps)
+        self.x = self.A.createVecRight()
+        solver = self.scene.solver
+        self.solver = MonolithicSolver(self.A, solver.method, solver.rtol,
+                                       solver.refactor_iterations, solver.petsc_options)
+        self.measure_forms = {name: fem.form(form) for name, form in measure_forms(
+            self.mesh, self.V, self.v, self.normal, self.mean_curvature,
+            self.sphere_curvature, dx).items()}
+
+    def _assemble(self):
+        self.A.zeroEntries()
+        assemble_matrix_block(self.A, self.a)
+        self.A.assemble()
+        with self.b.localForm() as local:
+            local.set(0.0)
+        blocks = get_local_vectors(self.b, self.maps)
+        for block, form in zip(blocks, self.L):
+            if form is not None:
+                fem.assemble_vector(block, form)
+        scatter_local_vectors(self.b, blocks, self.maps)
+        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+
+    def _split_solution(self):
+        """Copy the block solution into V, v*, p (and H*), ghosts updated."""
+        self.x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        targets = {"V": self.V, "v": self.v_star, "p": self.p, "H": self.H_star}
+        for name, values in zip(self.fields, get_local_vectors(self.x, self.maps)):
+            target = targets[name]
+            size = len(values)
+            target.x.array[:size] = values
+            target.x.scatter_forward()
+
+    def _initial_guess(self):
+        """The last step's solution as the initial guess of the block vector."""
+        sources = {"V": self.V, "v": self.v_star, "p": self.p, "H": self.H_star}
+        blocks = [sources[name].x.array[: (m.size_local + m.num_ghosts) * bs].copy()
+                  for name, (m, bs) in zip(self.fields, self.maps)]
+        scatter_local_vectors(self.x, blocks, self.maps)
+        self.x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+    # -- the geometry between steps -------------------------------------------------
+
+    def _update_geometry_coefficients(self):
+        curvature = self.geometry.curvature(self.normals)
+        n = self.geometry.n_local
+        self.normal.x.array[: 3 * n] = self.normals.ravel()
+        self.shape_operator.x.array[: 9 * n] = curvature.shape_operator.ravel()
+        self.mean_curvature.x.array[:n] = curvature.mean
+        self.gauss_curvature.x.array[:n] = curvature.gauss
+        self.norm_squared.x.array[:n] = curvature.norm_squared
+
+    def _move_geometry(self, tau: float):
+        velocity = self.V_old.x.array[: self.geometry.n_local]
+        if self.numerics["normal"] == "evolved":
+            previous_normals = self.normals.copy()
+            # grad_S V^(m-1) lives on S^(m-1): update nu before moving the vertices.
+            self.geometry.update_normals_inplace(self.normals, velocity, tau)
+            self.geometry.move_vertices(velocity, previous_normals, tau)
+        else:
+            self.geometry.move_vertices(velocity, self.normals, tau)
+            self.normals[:] = self.geometry.vertex_normals("angle")
+        self._update_geometry_coefficients()
+
+    # -- one step -------------------------------------------------------------------
+
+    def step(self):
+        """Advance from t^(m-1) to t^m; raises SimulationFailure naming step and time."""
+        tau = self.scene.time.tau
+        start = time.perf_counter()
+        self._move_geometry(tau)
+        area = self.comm.allreduce(float(np.dot(
+            self.geometry.mass[: self.geometry.n_owned], np.ones(self.geometry.n_owned))),
+            op=MPI.SUM)
+        self.parameters.A.value = area
+        self.sphere_curvature.value = -2.0 / math.sqrt(area / (4 * math.pi))
+        geometry_done = time.perf_counter()
+        self._assemble()
+        assembled = time.perf_counter()
+        self._initial_guess()
+        step_number, t_next = self.step_index + 1, self.t + tau
+        try:
+            self.last_stats = self.solver.solve(self.b, self.x)
+        except SolverFailure as error:
+            raise SimulationFailure(f"step {step_number} (t = {t_next:.6g}): {error}") from None
+        self._split_solution()
+        # Step 5: v^m = v* - tau grad_S p^m, recovered at the vertices.
+        n = self.geometry.n_local
+        pressure_gradient = self.geometry.recover_gradient(self.p.x.array[:n])
+        self.v.x.array[: 3 * n] = (self.v_star.x.array[: 3 * n].reshape(-1, 3)
+                                   - tau * pressure_gradient).ravel()
+        if not (np.all(np.isfinite(self.V.x.array)) and np.all(np.isfinite(self.v.x.array))):
+            raise SimulationFailure(f"step {step_number} (t = {t_next:.6g}): non-finite velocity")
+        self.V_old.x.array[:] = self.V.x.array
+        self.v_old.x.array[:] = self.v.x.array
+        solved = time.perf_counter()
+        self.times.geometry += geometry_done - start
+        self.times.assembly += assembled - geometry_done
+        self.times.solve += solved - assembled
+        self.t, self.step_index = t_next, step_number
+
+    # -- measures ---------------------------------------------------------------------
+
+    def measures(self) -> dict:
+        """The measured functionals of the current state (global, the same on all ranks)."""
+        values = {name: self.comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM)
+                  for name, form in self.measure_forms.items()}
+        report = self.geometry.report()
+        x = self.geometry.x[: self.geometry.n_owned]
+        low = self.comm.allreduce(x.min(axis=0) if len(x) else np.full(3, np.inf), op=MPI.MIN)
+        high = self.comm.allreduce(x.max(axis=0) if len(x) else np.full(3, -np.inf), op=MPI.MAX)
+        mesh_normals = self.geometry.vertex_normals("angle")
+        cosine = np.clip(np.sum(mesh_normals * self.normals, axis=1), -1.0, 1.0)
+        drift = self.geometry.max_norm(np.degrees(np.arccos(cosine)))
+        return {
+            "step": self.step_index, "t": self.t,
+            "E_T": values["E_T"], "E_N": values["E_N"], "sigma_S": values["sigma_S"],
+            "div_error": math.sqrt(max(values["div_error_squared"], 0.0)),
+            "area": report.area, "volume": report.volume,
+            "extent_x": high[0] - low[0], "extent_y": high[1] - low[1],
+            "extent_z": high[2] - low[2],
+            "L_x": values["L_x"], "L_y": values["L_y"], "L_z": values["L_z"],
+            "normal_drift_deg": drift,
+            "ksp_its": self.last_stats.iterations if self.last_stats else 0,
+            "factorizations": self.solver.total.factorizations,
+        }

@@ -15,6 +15,11 @@ constraint int V H = 0 (resp. int div_h(V nu) = 0, the exact dA_h/dt of the movi
 mesh): the constant mode of p is its Lagrange multiplier, so p has no null space and
 must not be pinned. method.md, finding 2: only the discrete-divergence form keeps the
 mesh area.
+
+On a fixed surface (no V unknown) nothing couples to the constant mode of p, which is
+then a true null space; a gauge term PRESSURE_GAUGE (p, beta) makes the beta = 1 row
+read PRESSURE_GAUGE int p = 0 (zero mean) and perturbs the other modes by about
+PRESSURE_GAUGE / (tau lambda_1) ~ 1e-6 relative.
 """
 
 from __future__ import annotations
@@ -23,6 +28,8 @@ import ufl
 
 from fluidsurf.forms.common import (Choices, GeometryCoefficients, Parameters, Unknowns, add,
                                     normal_divergence)
+
+PRESSURE_GAUGE = 1e-8
 
 
 def pressure_row(unknowns: Unknowns, geometry: GeometryCoefficients, parameters: Parameters,
@@ -33,13 +40,15 @@ def pressure_row(unknowns: Unknowns, geometry: GeometryCoefficients, parameters:
     add(a, "p", parameters.tau * ufl.inner(ufl.grad(p), ufl.grad(beta)) * dx)
     if unknowns.has("v"):
         add(a, "v", -ufl.dot(unknowns.trial["v"], ufl.grad(beta)) * dx)
-    if unknowns.has("V"):
+    if not unknowns.has("V"):
+        add(a, "p", PRESSURE_GAUGE * p * beta * dx)
+    else:
         V = unknowns.trial["V"]
         if choices.area_constraint == "discrete-divergence":
             add(a, "V", normal_divergence(V, geometry.normal) * beta * dx)
         else:
             add(a, "V", -V * geometry.mean_curvature * beta * dx)
-    if choices.area_correction:
+    if choices.area_correction and unknowns.has("V"):
         A, A0 = parameters.A, parameters.A0
         return a, (A0 - A) / (parameters.tau * A) * beta * dx
     return a, None  # no source: the right-hand side of the p row is zero

@@ -135,6 +135,9 @@ class Simulation:
     # -- forms and the block system ------------------------------------------------
 
     def active_fields(self) -> list[str]:
+        """The unknowns this scene needs, in block order."""
+        if self.scene.model.surface == "fixed":
+            return ["v", "p"]
         fields = ["V", "v", "p"]
         if self.choices.bending == "implicit":
             fields.append("H")
@@ -153,16 +156,16 @@ class Simulation:
             norm_squared=self.norm_squared)
         previous = common.PreviousState(normal_velocity=self.V_old, tangential_velocity=self.v_old)
         dx = common.measure(self.mesh, self.choices)
-        rows = {
-            "V": normal_velocity_row(unknowns, geometry, previous, self.parameters,
-                                     self.choices, dx),
-            "v": tangential_velocity_row(unknowns, geometry, previous, self.parameters,
-                                         self.choices, dx),
-            "p": pressure_row(unknowns, geometry, self.parameters, self.choices, dx),
+        builders = {
+            "V": lambda: normal_velocity_row(unknowns, geometry, previous, self.parameters,
+                                             self.choices, dx),
+            "v": lambda: tangential_velocity_row(unknowns, geometry, previous, self.parameters,
+                                                 self.choices, dx),
+            "p": lambda: pressure_row(unknowns, geometry, self.parameters, self.choices, dx),
+            "H": lambda: implicit_curvature_row(unknowns, geometry, self.parameters,
+                                                self.choices, dx),
         }
-        if "H" in fields:
-            rows["H"] = implicit_curvature_row(unknowns, geometry, self.parameters,
-                                               self.choices, dx)
+        rows = {field: builders[field]() for field in fields}
         self.fields = fields
         self.field_spaces = [spaces[f] for f in fields]
         self.a = [[fem.form(rows[i][0][j]) if rows[i][0].get(j) is not None else None
@@ -240,7 +243,8 @@ class Simulation:
         """Advance from t^(m-1) to t^m; raises SimulationFailure naming step and time."""
         tau = self.scene.time.tau
         start = time.perf_counter()
-        self._move_geometry(tau)
+        if self.scene.model.surface == "evolving":
+            self._move_geometry(tau)
         area = self.comm.allreduce(float(np.dot(
             self.geometry.mass[: self.geometry.n_owned], np.ones(self.geometry.n_owned))),
             op=MPI.SUM)
@@ -256,6 +260,8 @@ class Simulation:
         except SolverFailure as error:
             raise SimulationFailure(f"step {step_number} (t = {t_next:.6g}): {error}") from None
         self._split_solution()
+        if "V" not in self.fields:
+            self.V.x.array[:] = 0.0
         # Step 5: v^m = v* - tau grad_S p^m, recovered at the vertices.
         n = self.geometry.n_local
         pressure_gradient = self.geometry.recover_gradient(self.p.x.array[:n])

@@ -1,0 +1,86 @@
+"""Scene files: validation names the file, key, value and allowed range; presets resolve."""
+
+import pytest
+
+from fluidsurf.solver.errors import InputError
+from fluidsurf.solver.scene import PRESETS, load_scene, scene_from_dict
+
+PAPER_SHAPE = """
+[surface]
+kind = "perturbed-sphere"
+h = 4.68e-2
+r0 = 0.4
+[initial]
+velocity = "zero"
+[model]
+Re = 1.0
+Be = 2.0
+omega_t = 1e5
+omega_a = 1e3
+[numerics]
+preset = "converged"
+[time]
+tau = 4.9e-3
+t_end = 10.0
+[output]
+every = 10
+"""
+
+
+def test_the_documented_scene_shape_loads(tmp_path):
+    path = tmp_path / "scene.toml"
+    path.write_text(PAPER_SHAPE)
+    scene = load_scene(str(path))
+    assert scene.surface.kind == "perturbed-sphere" and scene.surface.h == 4.68e-2
+    assert scene.time.tau == 4.9e-3 and scene.output.every == 10
+    assert scene.resolved_numerics() == {**PRESETS["converged"], "preset": "converged"}
+
+
+def test_single_choices_override_the_preset():
+    scene = scene_from_dict({"numerics": {"preset": "paper", "D": 0.0, "bending": "implicit"}})
+    resolved = scene.resolved_numerics()
+    assert resolved["D"] == 0.0 and resolved["bending"] == "implicit"
+    assert resolved["viscous"] == PRESETS["paper"]["viscous"]
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"model": {"Re": -1.0}}, ["[model] Re = -1.0", "Re > 0"]),
+    ({"model": {"Reynolds": 1.0}}, ["unknown key [model] Reynolds", "Re"]),
+    ({"physics": {}}, ["unknown section [physics]"]),
+    ({"time": {"tau": "small"}}, ["[time] tau = 'small'", "wrong type", "float"]),
+    ({"numerics": {"preset": "fast"}}, ["[numerics] preset = 'fast'", "converged | paper"]),
+    ({"numerics": {"viscous": "laplace"}}, ["viscous", "covariant | cartesian"]),
+    ({"surface": {"kind": "torus", "r": 2.0}}, ["[surface] r = 2.0", "0 < r < R"]),
+    ({"initial": {"velocity": "spin"}}, ["[initial] velocity", "zero | killing | formula"]),
+    ({"initial": {"axis": [0, 0]}}, ["axis needs 3 entries"]),
+    ({"output": {"every": 0}}, ["[output] every = 0", "every >= 1"]),
+    ({"solver": {"method": "magic"}}, ["[solver] method", "direct | lagged-lu | petsc"]),
+    ({"model": {"surface": "frozen"}}, ["[model] surface", "evolving | fixed"]),
+])
+def test_bad_values_name_key_value_and_range(data, words):
+    with pytest.raises(InputError) as error:
+        scene_from_dict(data, "bad.toml")
+    message = str(error.value)
+    assert message.startswith("bad.toml: ")
+    for word in words:
+        assert word in message, message
+
+
+def test_overrides_are_parsed_as_toml_and_validated():
+    scene = scene_from_dict({}, overrides=["time.tau=0.01", "numerics.preset=\"paper\"",
+                                           "initial.velocity=killing"])
+    assert scene.time.tau == 0.01 and scene.numerics.preset == "paper"
+    assert scene.initial.velocity == "killing"
+    with pytest.raises(InputError, match="section.key=value"):
+        scene_from_dict({}, overrides=["tau=0.01"])
+    with pytest.raises(InputError, match="tau > 0"):
+        scene_from_dict({}, overrides=["time.tau=-1"])
+
+
+def test_missing_and_broken_files(tmp_path):
+    with pytest.raises(InputError, match="no such scene file"):
+        load_scene(str(tmp_path / "none.toml"))
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[model\nRe = 1\n")
+    with pytest.raises(InputError, match="not valid TOML"):
+        load_scene(str(broken))

@@ -1,0 +1,210 @@
+"""The coupled scheme: invariants, convergence and benchmarks on CI-sized meshes.
+
+Every run here is a real dolfinx/PETSc solve on a gmsh surface. Sizes are chosen so
+the whole file runs in a few minutes on two cores.
+"""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from conftest import FLUIDSURF, mpirun_command, observed_orders, run_command
+from fluidsurf.forms.common import Choices
+from fluidsurf.forms.tangential_velocity import viscous_form
+from fluidsurf.solver.run import run_scene
+from fluidsurf.solver.scene import scene_from_dict
+from fluidsurf.solver.simulation import Simulation, SimulationFailure
+
+
+def simulate(scene_data: dict, t_end: float, every: int = 1):
+    """Run a scene in memory (serial) and return its measure rows as arrays."""
+    scene_data = {**scene_data, "time": {**scene_data.get("time", {}), "t_end": t_end}}
+    scene = scene_from_dict(scene_data)
+    simulation = Simulation(scene, MPI.COMM_SELF)
+    rows = [simulation.measures()]
+    steps = int(round(t_end / scene.time.tau))
+    for _ in range(steps):
+        simulation.step()
+        if simulation.step_index % every == 0:
+            rows.append(simulation.measures())
+    return {key: np.array([row[key] for row in rows]) for key in rows[0]}
+
+
+def killing_scene(h, tau, **numerics):
+    return {"surface": {"kind": "sphere", "h": h}, "initial": {"velocity": "killing"},
+            "time": {"tau": tau}, "numerics": numerics}
+
+
+def perturbed_scene(h, tau, **numerics):
+    return {"surface": {"kind": "perturbed-sphere", "h": h, "r0": 0.4},
+            "time": {"tau": tau}, "numerics": numerics}
+
+
+# -- the viscous operator and Killing fields ------------------------------------------
+
+
+def killing_dissipation(h: float, viscous: str) -> float:
+    """a_visc(v, v) - (K v, v) for the Killing field v = (-z, 0, x) on the unit sphere."""
+    simulation = Simulation(scene_from_dict(killing_scene(h, 0.01)), MPI.COMM_SELF)
+    dx = ufl.Measure("dx", domain=simulation.mesh, metadata={"quadrature_degree": 4})
+    v = simulation.v
+    form = (viscous_form(v, v, ufl.Identity(3) - ufl.outer(simulation.normal, simulation.normal),
+                         Choices(viscous=viscous))
+            - simulation.gauss_curvature * ufl.dot(v, v)) * dx
+    return fem.assemble_scalar(fem.form(form))
+
+
+def test_killing_field_is_free_of_viscous_dissipation_under_the_covariant_operator():
+    sizes = [0.2, 0.1, 0.05]
+    covariant = [abs(killing_dissipation(h, "covariant")) for h in sizes]
+    cartesian = [killing_dissipation(h, "cartesian") for h in sizes]
+    print("covariant", covariant, "cartesian", cartesian)
+    assert np.all(observed_orders(sizes, covariant) > 1.5)
+    # The literal component reading adds (B v, B v) = int |v|^2 = 8 pi / 3 on the unit sphere.
+    assert cartesian[-1] == pytest.approx(8 * math.pi / 3, rel=0.02)
+
+
+@pytest.mark.parametrize("viscous", ["covariant", "cartesian"])
+def test_killing_field_on_a_fixed_sphere(viscous):
+    """Frozen geometry, V = 0: the covariant default keeps the rotation; the literal
+    reading damps the energy like exp(-2 t / Re) (method.md, finding 3)."""
+    scene = killing_scene(0.1, 0.01, viscous=viscous)
+    scene["model"] = {"surface": "fixed"}
+    rows = simulate(scene, t_end=1.0, every=10)
+    ratio = rows["E_T"][-1] / rows["E_T"][0]
+    print(viscous, "E_T ratio", ratio, "L_y", rows["L_y"][[0, -1]])
+    if viscous == "covariant":
+        assert ratio > 0.99
+        assert abs(rows["L_y"][-1] / rows["L_y"][0] - 1) < 0.01
+    else:
+        # dE_T/dt = -(1/Re) int |B v|^2 = -(2/Re) E_T on the unit sphere (B = -P).
+        assert ratio == pytest.approx(math.exp(-2.0), rel=0.1)
+
+
+# -- the perturbed sphere under the converged preset ----------------------------------
+
+
+def test_converged_preset_agrees_between_tau_and_half_tau_through_the_first_peak():
+    t_end, h = 0.4, 0.15
+    coarse = simulate(perturbed_scene(h, 0.01), t_end, every=1)
+    fine = simulate(perturbed_scene(h, 0.005), t_end, every=2)
+    for key in ("E_N", "E_T"):
+        scale = np.max(fine[key])
+        difference = np.max(np.abs(coarse[key] - fine[key])) / scale
+        print(key, "peak", scale, "at t =", fine["t"][np.argmax(fine[key])],
+              "max relative difference", difference)
+        assert difference < 0.05
+    # The first peak of E_N lies inside the window.
+    assert np.argmax(fine["E_N"]) < len(fine["E_N"]) - 1
+
+
+def test_converged_preset_relaxes_the_perturbed_sphere():
+    rows = simulate(perturbed_scene(0.15, 0.01), t_end=3.5, every=10)
+    print("sigma_S", rows["sigma_S"][[0, -1]], "area drift",
+          np.max(np.abs(rows["area"] / rows["area"][0] - 1)), "drift", rows["normal_drift_deg"].max())
+    assert rows["sigma_S"][-1] < 0.05 * rows["sigma_S"][0]
+    assert np.max(np.abs(rows["area"] / rows["area"][0] - 1)) < 0.01
+    assert rows["normal_drift_deg"].max() < 10.0
+
+
+# -- the Killing benchmark -----------------------------------------------------------
+
+
+def test_killing_benchmark_flattens_and_keeps_angular_momentum():
+    """The rotation about y flattens the sphere (x and z extents grow first); |L| is kept
+    up to discretisation error, which falls with refinement (h^2/tau fixed)."""
+    drifts = []
+    for h in (0.2, 0.14, 0.1):
+        tau = 0.447 * h**2 / 2
+        rows = simulate(killing_scene(h, tau), t_end=1.0, every=1)
+        first = np.argmax(np.abs(rows["extent_x"] - rows["extent_x"][0]) > 1e-3)
+        assert rows["extent_x"][first] > rows["extent_x"][0]
+        assert rows["extent_z"][first] > rows["extent_z"][0]
+        assert rows["extent_y"][first] < rows["extent_y"][0]
+        momentum = np.sqrt(rows["L_x"] ** 2 + rows["L_y"] ** 2 + rows["L_z"] ** 2)
+        drifts.append(np.max(np.abs(momentum / momentum[0] - 1)))
+    print("angular momentum drifts", drifts)
+    assert drifts[0] > drifts[1] > drifts[2]
+
+
+def test_divergence_error_falls_at_second_order_in_h():
+    """e = ||div_S v - V H|| at t = 0.25 on the Killing benchmark, h^2/tau fixed."""
+    sizes, errors = [0.2, 0.14, 0.1], []
+    for h in sizes:
+        tau = 0.25 / round(0.25 / (0.447 * h**2))
+        rows = simulate(killing_scene(h, tau), t_end=0.25, every=1)
+        errors.append(rows["div_error"][-1])
+    h_mean = np.array(sizes)
+    orders = observed_orders(h_mean, errors)
+    print("e", errors, "orders", orders)
+    assert np.all(orders >= 1.5)
+
+
+# -- failures keep the output ---------------------------------------------------------
+
+
+def test_a_failed_solve_names_step_and_time_and_keeps_the_output(tmp_path):
+    scene = scene_from_dict({
+        **perturbed_scene(0.2, 0.01),
+        "time": {"tau": 0.01, "t_end": 0.1},
+        "output": {"every": 1, "plots": False},
+        "solver": {"method": "petsc", "petsc_options": {
+            "ksp_type": "cg", "pc_type": "none", "ksp_max_it": 1, "ksp_rtol": 1e-12}},
+    })
+    with pytest.raises(SimulationFailure, match=r"step 1 \(t = 0\.01\).*did not converge"):
+        run_scene(scene, str(tmp_path), MPI.COMM_SELF, progress=False)
+    provenance = json.loads((tmp_path / "provenance.json").read_text())
+    assert provenance["status"] == "failed" and "step 1" in provenance["error"]
+    with open(tmp_path / "measures.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 1 and float(rows[0]["t"]) == 0.0
+    state = np.load(tmp_path / "state.npz")
+    assert float(state["t"]) == 0.0 and np.all(np.isfinite(state["x"]))
+
+
+def test_run_folder_holds_what_a_researcher_needs(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.2\n[time]\ntau = 0.01\n'
+                     't_end = 0.05\n[output]\nevery = 1\n')
+    out = tmp_path / "run"
+    result = run_command([FLUIDSURF, "run", str(scene), "--out", str(out)], timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "ms/step" in result.stdout and "ETA" in result.stdout
+    for name in ("measures.csv", "surface.pvd", "scene.toml", "provenance.json", "state.npz",
+                 "energies.png", "shape.png"):
+        assert (out / name).exists(), name
+    header = (out / "measures.csv").read_text().splitlines()[0].split(",")
+    assert header[:17] == ["step", "t", "E_T", "E_N", "sigma_S", "div_error", "area", "volume",
+                           "extent_x", "extent_y", "extent_z", "L_x", "L_y", "L_z",
+                           "normal_drift_deg", "ksp_its", "wall_s"]
+    provenance = json.loads((out / "provenance.json").read_text())
+    assert provenance["status"] == "done" and provenance["numerics"]["preset"] == "converged"
+    assert provenance["mesh"]["vertices"] > 0 and provenance["dolfinx_version"] == "0.5.2"
+
+
+@pytest.mark.mpi
+def test_one_and_two_ranks_agree(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.15\n[time]\ntau = 0.01\n'
+                     't_end = 0.1\n[output]\nevery = 2\nplots = false\n')
+    results = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"ranks{ranks}"
+        prefix = mpirun_command(2) if ranks == 2 else []
+        result = run_command(prefix + [FLUIDSURF, "run", str(scene), "--out", str(out),
+                                       "--quiet"], timeout=600)
+        assert result.returncode == 0, result.stderr
+        with open(out / "measures.csv") as file:
+            results[ranks] = list(csv.DictReader(file))
+    assert len(results[1]) == len(results[2])
+    for one, two in zip(results[1], results[2]):
+        for key in ("E_T", "E_N", "sigma_S", "div_error", "area", "volume", "extent_x",
+                    "L_x", "L_y", "L_z", "normal_drift_deg"):
+            a, b = float(one[key]), float(two[key])
+            assert b == pytest.approx(a, rel=1e-7, abs=1e-10), (one["step"], key, a, b)

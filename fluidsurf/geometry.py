@@ -14,8 +14,10 @@ Distributed meshes: the ``accumulate_*`` functions ADD the contributions of the 
 cells into caller-zeroed vertex arrays (pass the cells the rank owns, then sum ghost
 vertices across ranks); the finish functions (``normalize_rows_inplace``,
 ``update_normals_inplace``, ``curvature_from_gradient``, or ``out / mass[:, None]``) then
-act per vertex. ``lumped_mass``, ``recover_scalar_gradient``, ``vertex_normals`` and
-``curvature`` do both on a serial mesh. ``measure_mesh`` returns per-call sums and extrema
+act per vertex. The quadric-fitted normals follow the same pattern
+(:func:`accumulate_quadric_fit`, then :func:`fitted_normals_from_moments`).
+``lumped_mass``, ``recover_scalar_gradient``, ``vertex_normals``,
+``fitted_vertex_normals`` and ``curvature`` do both on a serial mesh. ``measure_mesh`` returns per-call sums and extrema
 for the caller to reduce.
 
 Inputs are coerced with ``np.ascontiguousarray`` to float64 / int32. Arrays written in
@@ -38,17 +40,23 @@ __all__ = [
     "MeshMeasures",
     "NormalWeighting",
     "SurfaceCheck",
+    "QUADRIC_FIT_RCOND",
+    "QUADRIC_MOMENT_COLUMNS",
     "accumulate_lumped_mass",
+    "accumulate_quadric_fit",
     "accumulate_scalar_gradient",
     "accumulate_vector_gradient",
     "accumulate_vertex_normals",
     "check_surface",
     "curvature",
     "curvature_from_gradient",
+    "fitted_normals_from_moments",
+    "fitted_vertex_normals",
     "lumped_mass",
     "measure_mesh",
     "move_vertices_inplace",
     "normalize_rows_inplace",
+    "quadric_fit_frame",
     "recover_scalar_gradient",
     "triangle_qualities",
     "update_normals_inplace",
@@ -65,6 +73,12 @@ SurfaceCheck = _g.SurfaceCheck
 """Result of :func:`check_surface`."""
 NormalWeighting = _g.NormalWeighting
 """``NormalWeighting.area`` or ``NormalWeighting.angle``."""
+
+QUADRIC_MOMENT_COLUMNS: int = _g.QUADRIC_MOMENT_COLUMNS
+"""Columns of the quadric-fit moment array (20: 15 packed matrix entries + 5 rhs)."""
+QUADRIC_FIT_RCOND: float = _g.QUADRIC_FIT_RCOND
+"""Rank threshold of :func:`fitted_normals_from_moments` (``lambda_min <= rcond lambda_max``
+of the equilibrated system counts as rank-deficient)."""
 
 Weighting = Union[str, "NormalWeighting"]
 
@@ -197,6 +211,39 @@ def accumulate_vertex_normals(x: npt.ArrayLike, cells: npt.ArrayLike, weighting:
     _g.accumulate_vertex_normals(_coords(x), _cells(cells), _weighting(weighting), out)
 
 
+def accumulate_quadric_fit(x: npt.ArrayLike, cells: npt.ArrayLike,
+                           provisional_normals: npt.ArrayLike, moments: np.ndarray) -> None:
+    """Adds the 1-ring least-squares moments of the quadric (height-function) fit.
+
+    For each given cell ``T``, each vertex ``i`` of ``T`` and each other vertex ``j`` of
+    ``T``: with the frame ``(t1, t2, n) = quadric_fit_frame(provisional_normals[i])`` and
+    ``(u, w, h)`` the coordinates of ``x[j] - x[i]`` in it, ``phi = [u^2, u w, w^2, u, w]``,
+    adds ``phi phi^T`` (upper triangle, row-major, columns 0..14) and ``phi h`` (columns
+    15..19) to ``moments[i]``. Weight 1 per (cell, neighbour) pair, i.e. an unweighted fit
+    of ``h = a u^2 + b u w + c w^2 + d u + e w`` over the 1-ring (each neighbour counted
+    through its two cells on a closed surface). Unscaled, so sums over cells and ranks are
+    exact; :func:`fitted_normals_from_moments` equilibrates.
+
+    Distributed use: ``provisional_normals`` must agree on every rank for every vertex of
+    the given cells (ghost-updated); pass the owned cells, sum ghost rows of ``moments``
+    across ranks, then finish.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``.
+        provisional_normals: ``(n_vertices, 3)``, e.g. angle-weighted normals; normalised
+            internally, rows of the cells' vertices must be non-zero and finite.
+        moments: writeable C-contiguous float64 ``(n_vertices, 20)``, zeroed by the
+            caller; added to in place.
+
+    Raises:
+        ValueError: for wrong shapes, bad cell indices or a zero / non-finite provisional
+            normal (``moments`` is then unchanged).
+    """
+    _g.accumulate_quadric_fit(_coords(x), _cells(cells), _coords(provisional_normals),
+                              moments)
+
+
 # -- per-vertex finish ---------------------------------------------------------------------
 
 
@@ -223,6 +270,34 @@ def curvature_from_gradient(normals: npt.ArrayLike, gradient_sum: npt.ArrayLike,
         mass: summed :func:`accumulate_lumped_mass`, ``(n_vertices,)``, positive.
     """
     return _g.curvature_from_gradient(_coords(normals), _coords(gradient_sum), _coords(mass))
+
+
+def quadric_fit_frame(provisional_normal: npt.ArrayLike) -> np.ndarray:
+    """Deterministic tangent frame of a vertex, rows ``t1, t2, n``, shape ``(3, 3)``.
+
+    ``n = v / |v|``; ``e_k`` the axis with the smallest ``|n_k|`` (first on ties);
+    ``t1 = normalise(e_k x n)``, ``t2 = n x t1``. Depends on ``v`` only, so all ranks agree.
+    """
+    return _g.quadric_fit_frame(_coords(provisional_normal))
+
+
+def fitted_normals_from_moments(provisional_normals: npt.ArrayLike,
+                                moments: npt.ArrayLike) -> np.ndarray:
+    """Unit normals of the fitted quadric graphs, ``(n_vertices, 3)``, per vertex.
+
+    From the summed moments ``(M, r)`` of :func:`accumulate_quadric_fit`: equilibrate with
+    ``S = diag(M)^(-1/2)`` and solve ``(S M S) y = S r``, ``[a, b, c, d, e] = S y``; if
+    that is rank-deficient (valence < 5, degenerate 1-ring; threshold
+    :data:`QUADRIC_FIT_RCOND`), use the plane fit ``h = d u + e w`` from the lower-right
+    2x2 block and ``r[3:5]``; if that fails too (zero moments), ``d = e = 0``. Result
+    ``normalise(n - d t1 - e t2)`` in the frame of :func:`quadric_fit_frame`: O(h^2)
+    accurate on smooth surfaces (O(h) where the plane fallback is used).
+
+    Args:
+        provisional_normals: the ``(n_vertices, 3)`` array given to the accumulation.
+        moments: summed moments, ``(n_vertices, 20)``.
+    """
+    return _g.fitted_normals_from_moments(_coords(provisional_normals), _coords(moments))
 
 
 # -- serial conveniences -------------------------------------------------------------------
@@ -255,6 +330,25 @@ def vertex_normals(x: npt.ArrayLike, cells: npt.ArrayLike,
         weighting: ``"angle"`` (default, interior angle) or ``"area"`` (``|T|``).
     """
     return _g.vertex_normals(_coords(x), _cells(cells), _weighting(weighting))
+
+
+def fitted_vertex_normals(x: npt.ArrayLike, cells: npt.ArrayLike, passes: int = 2) -> np.ndarray:
+    """Quadric-fitted unit vertex normals on a serial mesh, ``(n_vertices, 3)``.
+
+    Starts from the angle-weighted :func:`vertex_normals`, then ``passes`` times
+    :func:`accumulate_quadric_fit` over all cells + :func:`fitted_normals_from_moments`,
+    each pass using the previous normals as the provisional ones (the second pass removes
+    most of the dependence of the frame on the O(h) starting normal). Pointwise O(h^2) on
+    smooth surfaces with 1-ring valence >= 5, against O(h) for averaged cell normals.
+
+    Args:
+        x: ``(n_vertices, 3)``.
+        cells: ``(n_cells, 3)``; outward orientation gives outward normals.
+        passes: number of fit passes, >= 0 (0 returns the angle-weighted normals).
+    """
+    if isinstance(passes, bool) or int(passes) != passes:
+        raise ValueError(f"passes must be a non-negative integer, got {passes!r}")
+    return _g.fitted_vertex_normals(_coords(x), _cells(cells), int(passes))
 
 
 def curvature(x: npt.ArrayLike, cells: npt.ArrayLike, normals: npt.ArrayLike) -> Curvature:

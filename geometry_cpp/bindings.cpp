@@ -89,6 +89,14 @@ Eigen::Map<RowMatrixX9d> out_x9(const py::object& o, const char* name, py::ssize
   auto a = check<double>(o, name, "float64", "(n_vertices, 9)", rows, 9, true);
   return wmap<RowMatrixX9d>(a);
 }
+Eigen::Map<const RowMatrixX20d> in_x20(const py::object& o, const char* name, py::ssize_t rows) {
+  return cmap<RowMatrixX20d>(
+      check<double>(o, name, "float64", "(n_vertices, 20)", rows, 20, false));
+}
+Eigen::Map<RowMatrixX20d> out_x20(const py::object& o, const char* name, py::ssize_t rows) {
+  auto a = check<double>(o, name, "float64", "(n_vertices, 20)", rows, 20, true);
+  return wmap<RowMatrixX20d>(a);
+}
 Eigen::Map<const VectorXd> in_vec(const py::object& o, const char* name, py::ssize_t rows) {
   return cmap<VectorXd>(check<double>(o, name, "float64", "(n_vertices,)", rows, 0, false));
 }
@@ -214,6 +222,41 @@ PYBIND11_MODULE(_geometry, m) {
         py::arg("x"), py::arg("cells"), py::arg("weighting"), py::arg("out"),
         "out_k += w n_T");
 
+  m.attr("QUADRIC_MOMENT_COLUMNS") = kQuadricMomentColumns;
+  m.attr("QUADRIC_FIT_RCOND") = kQuadricFitRcond;
+
+  m.def("accumulate_quadric_fit",
+        [](const py::object& x, const py::object& cells, const py::object& provisional_normals,
+           const py::object& moments) {
+          auto xm = in_x3(x, "x", -1);
+          accumulate_quadric_fit(xm, in_cells(cells),
+                                 in_x3(provisional_normals, "provisional_normals", xm.rows()),
+                                 out_x20(moments, "moments", xm.rows()));
+        },
+        py::arg("x"), py::arg("cells"), py::arg("provisional_normals"), py::arg("moments"),
+        "moments_i += [upper(phi phi^T), phi h] of the 1-ring quadric fit");
+
+  m.def("fitted_normals_from_moments",
+        [](const py::object& provisional_normals, const py::object& moments) {
+          auto nm = in_x3(provisional_normals, "provisional_normals", -1);
+          return fitted_normals_from_moments(nm, in_x20(moments, "moments", nm.rows()));
+        },
+        py::arg("provisional_normals"), py::arg("moments"),
+        "normals of the fitted quadric graphs (plane-fit fallback)");
+
+  m.def("quadric_fit_frame",
+        [](const py::object& provisional_normal) {
+          const auto a = check<double>(provisional_normal, "provisional_normal", "float64",
+                                       "(3,)", 3, 0, false);
+          const Eigen::Vector3d v = cmap<VectorXd>(a);
+          Eigen::Vector3d t1, t2, n;
+          quadric_fit_frame(v, t1, t2, n);
+          RowMatrixX3d frame(3, 3);
+          frame << t1.transpose(), t2.transpose(), n.transpose();
+          return frame;
+        },
+        py::arg("provisional_normal"), "rows t1, t2, n of the deterministic frame");
+
   m.def("normalize_rows_inplace",
         [](const py::object& v) { normalize_rows_inplace(out_x3(v, "v", -1, "(n, 3)")); },
         py::arg("v"), "normalise every row, in place");
@@ -245,6 +288,13 @@ PYBIND11_MODULE(_geometry, m) {
           return vertex_normals(in_x3(x, "x", -1), in_cells(cells), w);
         },
         py::arg("x"), py::arg("cells"), py::arg("weighting"), "unit vertex normals");
+
+  m.def("fitted_vertex_normals",
+        [](const py::object& x, const py::object& cells, int passes) {
+          return fitted_vertex_normals(in_x3(x, "x", -1), in_cells(cells), passes);
+        },
+        py::arg("x"), py::arg("cells"), py::arg("passes"),
+        "angle-weighted start, then `passes` quadric-fit passes");
 
   m.def("curvature",
         [](const py::object& x, const py::object& cells, const py::object& normals) {

@@ -370,3 +370,160 @@ def test_check_surface_from_python():
     assert bad.problem == "inconsistent_orientation" and " 7 " in bad.message
 
     assert geometry.check_surface(x, np.zeros((0, 3), np.int32)).problem == "empty"
+
+
+# -- quadric-fitted normals ----------------------------------------------------------------
+
+
+def jittered_icosphere(levels: int, seed: int = 2024) -> tuple[np.ndarray, np.ndarray]:
+    """Icosphere with vertices moved tangentially by 0.2 h (random direction), re-projected."""
+    x, cells = icosphere(levels)
+    p = x[cells]
+    h = np.mean(np.linalg.norm(p[:, [1, 2, 0]] - p, axis=2))
+    g = np.random.default_rng(seed).standard_normal(x.shape)
+    g -= np.sum(g * x, axis=1)[:, None] * x
+    x = x + 0.2 * h * g / np.linalg.norm(g, axis=1)[:, None]
+    return np.ascontiguousarray(x / np.linalg.norm(x, axis=1)[:, None]), cells
+
+
+def ref_frames(normals):
+    """(t1, t2, n) rows per vertex: e_k = axis of smallest |n_k|, t1 = e_k x n / |...|."""
+    n = normals / np.linalg.norm(normals, axis=1)[:, None]
+    e = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+    t1 = np.cross(e, n)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    return t1, np.cross(n, t1), n
+
+
+def ref_quadric_moments(x, cells, provisional):
+    t1, t2, n = ref_frames(provisional)
+    mat, rhs = np.zeros((len(x), 5, 5)), np.zeros((len(x), 5))
+    for k in range(3):
+        for m in (1, 2):
+            i, j = cells[:, k], cells[:, (k + m) % 3]
+            d = x[j] - x[i]
+            u, w, h = (np.sum(d * t[i], axis=1) for t in (t1, t2, n))
+            phi = np.stack([u * u, u * w, w * w, u, w], axis=1)
+            np.add.at(mat, i, phi[:, :, None] * phi[:, None, :])
+            np.add.at(rhs, i, phi * h[:, None])
+    upper = np.triu_indices(5)  # row-major order of the upper triangle
+    return np.hstack([mat[:, upper[0], upper[1]], rhs])
+
+
+def ref_solve_equilibrated(m, r, rcond):
+    d = np.diag(m)
+    if not np.all(d > 0):
+        return None
+    s = 1.0 / np.sqrt(d)
+    lam = np.linalg.eigvalsh(s[:, None] * m * s[None, :])
+    if not lam[0] > rcond * lam[-1]:
+        return None
+    return s * np.linalg.solve(s[:, None] * m * s[None, :], s * r)
+
+
+def ref_fitted_normals(provisional, moments):
+    t1, t2, n = ref_frames(provisional)
+    upper = np.triu_indices(5)
+    out = np.empty_like(n)
+    for v in range(len(n)):
+        m = np.zeros((5, 5))
+        m[upper] = moments[v, :15]
+        m = m + np.triu(m, 1).T
+        r = moments[v, 15:]
+        c = ref_solve_equilibrated(m, r, geometry.QUADRIC_FIT_RCOND)
+        if c is not None:
+            slope = c[3:]
+        else:
+            c2 = ref_solve_equilibrated(m[3:, 3:], r[3:], geometry.QUADRIC_FIT_RCOND)
+            slope = c2 if c2 is not None else np.zeros(2)
+        nu = n[v] - slope[0] * t1[v] - slope[1] * t2[v]
+        out[v] = nu / np.linalg.norm(nu)
+    return out
+
+
+@pytest.fixture(scope="module")
+def jittered():
+    return jittered_icosphere(3)
+
+
+def test_quadric_fit_frame_matches_reference(jittered):
+    x, _ = jittered
+    t1, t2, n = ref_frames(x)
+    for v in range(0, len(x), 37):
+        assert_close(geometry.quadric_fit_frame(x[v]), np.stack([t1[v], t2[v], n[v]]), 1e-15)
+
+
+def test_quadric_fit_matches_numpy_reference(jittered):
+    x, cells = jittered
+    provisional = geometry.vertex_normals(x, cells, "angle")
+    moments = np.zeros((len(x), geometry.QUADRIC_MOMENT_COLUMNS))
+    geometry.accumulate_quadric_fit(x, cells, provisional, moments)
+    reference = ref_quadric_moments(x, cells, provisional)
+    assert_close(moments, reference, 1e-10)
+    fitted = geometry.fitted_normals_from_moments(provisional, moments)
+    assert_close(fitted, ref_fitted_normals(provisional, reference), 1e-10)
+    # Pointwise much better than the provisional normal (exact normal of the sphere: x).
+    err_fit = np.max(np.linalg.norm(fitted - x, axis=1))
+    err_angle = np.max(np.linalg.norm(provisional - x, axis=1))
+    assert err_fit < 0.05 * err_angle
+
+
+def test_quadric_fit_fallback_matches_reference():
+    """Tetrahedron (valence 3): plane-fit fallback, same as the reference."""
+    x = np.array([[1.3, 1, 1], [1, -1, -1], [-1, 1, -1.2], [-1, -1, 1]], dtype=float)
+    cells = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]], dtype=np.int32)
+    provisional = geometry.vertex_normals(x, cells)
+    moments = np.zeros((4, 20))
+    geometry.accumulate_quadric_fit(x, cells, provisional, moments)
+    fitted = geometry.fitted_normals_from_moments(provisional, moments)
+    assert np.all(np.isfinite(fitted))
+    assert_close(np.linalg.norm(fitted, axis=1), np.ones(4))
+    assert_close(fitted, ref_fitted_normals(provisional, ref_quadric_moments(x, cells, provisional)),
+                 1e-10)
+
+
+def test_fitted_vertex_normals_is_accumulate_plus_finish(jittered):
+    x, cells = jittered
+    for passes in (0, 1, 2, 3):
+        normals = geometry.vertex_normals(x, cells, "angle")
+        for _ in range(passes):
+            moments = np.zeros((len(x), 20))
+            geometry.accumulate_quadric_fit(x, cells, normals, moments)
+            normals = geometry.fitted_normals_from_moments(normals, moments)
+        assert_close(geometry.fitted_vertex_normals(x, cells, passes), normals, 1e-14)
+    assert_close(geometry.fitted_vertex_normals(x, cells),
+                 geometry.fitted_vertex_normals(x, cells, passes=2), 0.0)
+
+
+def test_quadric_fit_is_partition_independent(jittered):
+    x, cells = jittered
+    provisional = geometry.vertex_normals(x, cells)
+    full, split = np.zeros((len(x), 20)), np.zeros((len(x), 20))
+    geometry.accumulate_quadric_fit(x, cells, provisional, full)
+    for part in (cells[::2], cells[1::2]):
+        geometry.accumulate_quadric_fit(x, part, provisional, split)
+    assert_close(split, full, 1e-14)
+    assert_close(geometry.fitted_normals_from_moments(provisional, split),
+                 geometry.fitted_normals_from_moments(provisional, full), 1e-12)
+
+
+def test_quadric_fit_argument_checks(jittered):
+    x, cells = jittered
+    with pytest.raises(ValueError, match=r"^moments must be .*\(n_vertices, 20\)"):
+        geometry.accumulate_quadric_fit(x, cells, x, np.zeros((len(x), 9)))
+    with pytest.raises(ValueError, match=r"^moments must be a writeable"):
+        geometry.accumulate_quadric_fit(x, cells, x, np.zeros((len(x), 20), dtype=np.float32))
+    with pytest.raises(ValueError, match=rf"^moments must be .* with {len(x) - 1} rows"):
+        geometry.fitted_normals_from_moments(x[:-1], np.zeros((len(x), 20)))
+    with pytest.raises(ValueError, match=r"^provisional_normals must be .* rows"):
+        geometry.accumulate_quadric_fit(x, cells, x[:-1], np.zeros((len(x), 20)))
+    bad = x.copy()
+    bad[4] = 0.0
+    moments = np.zeros((len(x), 20))
+    with pytest.raises(ValueError, match="provisional_normals row 4"):
+        geometry.accumulate_quadric_fit(x, cells, bad, moments)
+    assert not moments.any()
+    with pytest.raises(ValueError, match="passes must be >= 0"):
+        geometry.fitted_vertex_normals(x, cells, -1)
+    with pytest.raises(ValueError, match="passes must be a non-negative integer"):
+        geometry.fitted_vertex_normals(x, cells, 1.5)

@@ -23,7 +23,8 @@
 //       passes only the cells it owns and then sums the ghost-vertex entries across
 //       ranks (e.g. a dolfinx scatter_reverse with add), and
 //   (b) a per-vertex finish function (normalize_rows_inplace, update_normals_inplace,
-//       curvature_from_gradient, or the division out_i / mass_i),
+//       curvature_from_gradient, fitted_normals_from_moments, or the division
+//       out_i / mass_i),
 // so the result is independent of the partition. Serial conveniences do both.
 // Reductions (measure_mesh) return sums / max / min over the given cells only, so that
 // the caller can MPI-reduce them.
@@ -34,6 +35,11 @@
 //
 // Formula sources: lumped mass and P1 gradients are the standard P1 surface FEM of
 // Dziuk & Elliott, "Finite element methods for surface PDEs", Acta Numerica 22 (2013);
+// the quadric (height-function, 2-jet) normal fit follows the osculating-jet fitting of
+// Cazals & Pouget, "Estimating differential quantities using polynomial fitting of
+// osculating jets", Comput. Aided Geom. Design 22 (2005) (a degree-2 least-squares jet
+// gives the normal to O(h^2)), whereas weighted-average vertex normals are only O(h) on
+// general meshes (Meek & Walton, Comput. Aided Geom. Design 17 (2000));
 // the normal update and the curvature recovery nu -> B = -grad_S nu are the lumped-
 // projection steps of the scheme of Reuther, Nitschke & Voigt, "A numerical approach
 // for fluid deformable surfaces", J. Fluid Mech. (2020), Sec. 3.1: X^m = X^{m-1} + tau V nu,
@@ -55,6 +61,8 @@ using RowMatrixX3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using RowMatrixX3i = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
 /// Per-vertex 3x3 tensors: shape (n, 9), row-major, entry (i, j) at column 3 i + j.
 using RowMatrixX9d = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
+/// Per-vertex quadric-fit moments: shape (n, 20), row-major; layout in accumulate_quadric_fit.
+using RowMatrixX20d = Eigen::Matrix<double, Eigen::Dynamic, 20, Eigen::RowMajor>;
 using Eigen::VectorXd;
 
 // ---------------------------------------------------------------------------------------
@@ -176,6 +184,86 @@ Curvature curvature_from_gradient(const Eigen::Ref<const RowMatrixX3d>& normals,
                                   const Eigen::Ref<const VectorXd>& mass);
 
 // ---------------------------------------------------------------------------------------
+// Fitted (quadric / height-function) vertex normals, O(h^2) on irregular meshes
+// ---------------------------------------------------------------------------------------
+
+/// Number of columns of the quadric-fit moment array (15 + 5).
+constexpr int kQuadricMomentColumns = 20;
+
+/// Deterministic tangent frame (t1, t2, n) of a vertex, from its provisional normal alone
+/// (so every MPI rank builds the same frame): n = normals_i / |normals_i|, e_k the
+/// coordinate axis least aligned with n (smallest |n_k|, first such k on ties),
+/// t1 = normalise(e_k x n), t2 = n x t1. (t1, t2, n) is right-handed orthonormal.
+///
+/// @param[in] provisional_normal  any non-zero finite 3-vector (normalised internally).
+/// @param[out] t1, t2, n  the frame.
+/// @throws std::invalid_argument for a zero or non-finite vector.
+void quadric_fit_frame(const Eigen::Vector3d& provisional_normal, Eigen::Vector3d& t1,
+                       Eigen::Vector3d& t2, Eigen::Vector3d& n);
+
+/// Moments of the least-squares quadric (height-function) fit at every vertex: ADDS, for
+/// each given cell T, each vertex i of T and each of the two other vertices j of T,
+///     phi phi^T  and  phi h
+/// into row i of `moments`, where (u, w, h) = ((x_j - x_i).t1, (x_j - x_i).t2,
+/// (x_j - x_i).n) in the frame quadric_fit_frame(provisional_normals_i) and
+/// phi = [u^2, u w, w^2, u, w] (the graph h = a u^2 + b u w + c w^2 + d u + e w through
+/// x_i, no constant term). Weight 1 per (cell, neighbour) pair: on a closed manifold each
+/// 1-ring neighbour is seen through its two cells, i.e. an unweighted least-squares fit
+/// over the 1-ring (boundary-edge neighbours of an open patch count once). No scaling is
+/// applied here (so that the sum over cells, and over ranks, is exact); the finish
+/// equilibrates the system.
+///
+/// Layout of a row (20 doubles): columns 0..14 the upper triangle of the symmetric 5x5
+/// matrix M = sum phi phi^T, row-major ((0,0), (0,1), ..., (0,4), (1,1), ..., (1,4),
+/// (2,2), ..., (4,4)); columns 15..19 the right-hand side r = sum phi h.
+///
+/// Distributed use: `provisional_normals` must hold the same (e.g. ghost-updated) value
+/// of every vertex of the given cells on every rank; pass the owned cells, sum the ghost
+/// rows of `moments` across ranks, then call fitted_normals_from_moments.
+///
+/// @param[in] x  shape (n_vertices, 3), row-major.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+/// @param[in] provisional_normals  shape (n_vertices, 3); rows of the vertices of the
+///            given cells must be non-zero and finite (they are normalised internally).
+/// @param[in,out] moments  shape (n_vertices, 20), row-major, zeroed by the caller.
+/// @throws std::invalid_argument for size mismatches, bad cell indices or a zero /
+///         non-finite provisional normal of a vertex of a given cell (checked before
+///         anything is added, so `moments` is then unchanged).
+void accumulate_quadric_fit(const Eigen::Ref<const RowMatrixX3d>& x,
+                            const Eigen::Ref<const RowMatrixX3i>& cells,
+                            const Eigen::Ref<const RowMatrixX3d>& provisional_normals,
+                            Eigen::Ref<RowMatrixX20d> moments);
+
+/// Relative eigenvalue threshold of the equilibrated fit systems in
+/// fitted_normals_from_moments: a system counts as rank-deficient if
+/// lambda_min <= kQuadricFitRcond * lambda_max (or a diagonal entry is not positive).
+constexpr double kQuadricFitRcond = 1e-8;
+
+/// Finish of the quadric fit, per vertex i: with the frame (t1, t2, n) of
+/// quadric_fit_frame(provisional_normals_i) and the summed moments (M, r) of
+/// accumulate_quadric_fit,
+///   1. equilibrate S = diag(M)^(-1/2), solve (S M S) y = S r for c = S y = [a,b,c,d,e]
+///      (symmetric eigen-decomposition), unless rank-deficient (valence < 5 or a
+///      degenerate 1-ring; threshold kQuadricFitRcond);
+///   2. otherwise fall back to the plane fit h = d u + e w from the same moments (the
+///      lower-right 2x2 block of M and r[3..4]), equilibrated likewise;
+///   3. if that is rank-deficient too (e.g. a vertex in no cell: zero moments), d = e = 0.
+/// The fitted normal is normalise(n - d t1 - e t2), the normal at x_i of the fitted graph.
+/// It is O(h^2)-accurate on smooth surfaces (exact if the surface is a quadric graph over
+/// the tangent plane of the frame) when step 1 applies, O(h) for the plane fallback.
+/// Iterating (calling accumulate_quadric_fit + this again with the fitted normals as the
+/// provisional ones) reduces the dependence on the provisional normal; see
+/// fitted_vertex_normals.
+///
+/// @param[in] provisional_normals  shape (n_vertices, 3), non-zero finite rows; the same
+///            array that was passed to accumulate_quadric_fit.
+/// @param[in] moments  summed moments, shape (n_vertices, 20).
+/// @return unit normals, shape (n_vertices, 3).
+/// @throws std::invalid_argument for a size mismatch or a zero / non-finite row.
+RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& provisional_normals,
+                                         const Eigen::Ref<const RowMatrixX20d>& moments);
+
+// ---------------------------------------------------------------------------------------
 // Serial conveniences (accumulate over all cells, then finish)
 // ---------------------------------------------------------------------------------------
 
@@ -194,6 +282,14 @@ RowMatrixX3d recover_scalar_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
 RowMatrixX3d vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
                             const Eigen::Ref<const RowMatrixX3i>& cells,
                             NormalWeighting weighting);
+
+/// Fitted vertex normals on a serial mesh: starts from the angle-weighted vertex_normals,
+/// then `passes` times accumulate_quadric_fit over all cells + fitted_normals_from_moments,
+/// each pass using the previous result as the provisional normals. passes = 0 returns the
+/// angle-weighted normals. Shape (n_vertices, 3).
+/// @throws std::invalid_argument if passes < 0 or a vertex is in no cell.
+RowMatrixX3d fitted_vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
+                                   const Eigen::Ref<const RowMatrixX3i>& cells, int passes = 2);
 
 /// Curvature from the lumped projection of grad_S nu for the given unit normals
 /// (shape (n_vertices, 3)); see curvature_from_gradient.

@@ -52,7 +52,8 @@ def _surface_parser(subparsers) -> None:
                         "(default 0.4)")
     parser.add_argument("--normals", default="auto",
                         help="initial normal source: auto | exact | gmsh | mesh-angle | "
-                        "mesh-area (default auto)")
+                        "mesh-area | mesh-fit (default auto: gmsh for CAD shapes, exact for "
+                        "the perturbed sphere, mesh-fit for files)")
     parser.add_argument("--out", help="write the surface with nu, H, K (.xdmf, .pvd, .vtu, "
                         ".msh, .obj, .stl, ...)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -12,7 +12,9 @@ Normal sources:
     exact       the closed form of the shape (solver/exact.py);
     gmsh        gmsh's CAD normal at each node (`gmsh.model.getNormal`);
     mesh-angle  angle-weighted vertex normals of the triangulation;
-    mesh-area   area-weighted vertex normals of the triangulation.
+    mesh-area   area-weighted vertex normals of the triangulation;
+    mesh-fit    normals of a quadric fitted over each vertex's 1-ring (O(h^2); H and K
+                from them converge, unlike from the weighted normals).
 """
 
 from __future__ import annotations
@@ -36,12 +38,12 @@ from fluidsurf.solver.vertex_geometry import VertexGeometry
 log = logging.getLogger(__name__)
 
 KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "file")
-NORMAL_SOURCES = ("auto", "exact", "gmsh", "mesh-angle", "mesh-area")
+NORMAL_SOURCES = ("auto", "exact", "gmsh", "mesh-angle", "mesh-area", "mesh-fit")
 # What "auto" resolves to: the CAD normal where gmsh has the CAD surface, the closed
 # form for the radially mapped perturbed sphere (gmsh only knows the unit sphere), and
 # the triangulation's own normal for a file.
 AUTO_NORMAL_SOURCE = {"sphere": "gmsh", "ellipsoid": "gmsh", "torus": "gmsh",
-                      "perturbed-sphere": "exact", "file": "mesh-angle"}
+                      "perturbed-sphere": "exact", "file": "mesh-fit"}
 
 
 def _require(condition: bool, key: str, value, allowed: str) -> None:
@@ -88,8 +90,8 @@ class SurfaceSpec:
                      "a finite number")
         if self.kind == "file":
             _require(self.path is not None, "path", self.path, "a surface file path")
-            _require(self.normals in ("auto", "mesh-angle", "mesh-area"), "normals",
-                     self.normals, "auto | mesh-angle | mesh-area for a file")
+            _require(self.normals in ("auto", "mesh-angle", "mesh-area", "mesh-fit"), "normals",
+                     self.normals, "auto | mesh-angle | mesh-area | mesh-fit for a file")
             return
         _require(self.h > 0, "h", self.h, "h > 0")
         if self.kind == "sphere":
@@ -407,6 +409,8 @@ def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surfac
         all_normals = comm.bcast(raw.normals if comm.rank == 0 else None, root=0)
         node_input_index = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
         normals = all_normals[node_input_index[vertex_geometry.node_of_dof]]
+    elif source == "mesh-fit":
+        normals = vertex_geometry.fitted_normals()
     else:
         normals = vertex_geometry.vertex_normals(source.removeprefix("mesh-"))
     normals = np.ascontiguousarray(normals, dtype=np.float64)

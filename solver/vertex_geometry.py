@@ -85,6 +85,7 @@ class VertexGeometry:
         self._sum_scalar = la.vector(self.index_map, bs=1)
         self._sum_vector = la.vector(self.index_map, bs=3)
         self._sum_tensor = la.vector(self.index_map, bs=9)
+        self._sum_moments = None  # allocated on first use of fitted_normals
         self.mass = np.empty(self.n_local)
         self.refresh()
 
@@ -130,6 +131,22 @@ class VertexGeometry:
             self._sum_vector, lambda out: geometry.accumulate_vertex_normals(
                 self.x, self.owned_cells, weighting, out)).copy()
         geometry.normalize_rows_inplace(normals)
+        return normals
+
+    def fitted_normals(self, passes: int = 2) -> np.ndarray:
+        """Vertex normals from a quadric fit over each vertex's 1-ring, O(h^2) accurate.
+
+        Starts from the angle-weighted normals; each pass sums the least-squares moments
+        of the owned cells across ranks and solves per vertex (fluidsurf.geometry).
+        """
+        if self._sum_moments is None:
+            self._sum_moments = la.vector(self.index_map, bs=geometry.QUADRIC_MOMENT_COLUMNS)
+        normals = self.vertex_normals("angle")
+        for _ in range(passes):
+            moments = self._vertex_sum(
+                self._sum_moments, lambda out: geometry.accumulate_quadric_fit(
+                    self.x, self.owned_cells, normals, out))
+            normals = np.ascontiguousarray(geometry.fitted_normals_from_moments(normals, moments))
         return normals
 
     def curvature(self, normals: np.ndarray) -> geometry.Curvature:

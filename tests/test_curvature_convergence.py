@@ -47,23 +47,37 @@ def test_gmsh_cad_normals_are_exact(shape):
     assert results[0]["normal_error_max"] < 1e-7
 
 
-# Mesh-estimated normals: what they reach is stated here and asserted. The vertex
-# normal of a triangulation is itself only a first/second-order approximation and its
-# differences enter B, so H and K converge slower than with exact normals.
-MESH_NORMAL_ORDERS = {("sphere", "H"): 1.7, ("sphere", "K"): 1.7,
-                      ("ellipsoid", "H"): 0.5, ("ellipsoid", "K"): 0.5,
-                      ("torus", "H"): 0.5, ("torus", "K"): 0.5}
-
-
+# Mesh-estimated normals: what they reach, measured and asserted.
+# - mesh-fit (quadric over the 1-ring): normals about O(h^2) in L2, H and K from them
+#   converge at about order 1.5-1.9 (measured 1.15-1.87 per refinement step; the few
+#   valence-4 vertices fall back to a plane fit and cap the max-norm order near 1).
+# - mesh-angle (angle-weighted): normals converge at about order 1.2-1.5 in L2, but the
+#   curvature reconstructed from them does not converge (the gradient of an O(h) normal
+#   error is O(1)): H errors 0.13, 0.093, 0.075, 0.065 on the sphere for h = 0.2 ... 0.025.
 @pytest.mark.parametrize("shape", ["sphere", "ellipsoid", "torus"])
-@pytest.mark.parametrize("quantity", ["H", "K"])
-def test_order_with_mesh_normals(shape, quantity):
-    sizes, results = reports(shape, "mesh-angle")
+@pytest.mark.parametrize("quantity", ["normal", "H", "K"])
+def test_order_with_fitted_mesh_normals(shape, quantity):
+    sizes, results = reports(shape, "mesh-fit")
     h_mean = [r["h_mean"] for r in results]
     errors = [r[f"{quantity}_error_l2"] for r in results]
     orders = observed_orders(h_mean, errors)
-    print(shape, quantity, "mesh-angle errors", errors, "orders", orders)
-    assert np.all(orders >= MESH_NORMAL_ORDERS[shape, quantity]), (errors, orders)
+    print(shape, quantity, "mesh-fit errors", errors, "orders", orders)
+    # Measured per step: normals 1.41-2.03, H and K 1.15-1.87 (sphere h = 0.1 -> 0.05
+    # is the slow step for both).
+    assert np.all(orders >= (1.3 if quantity == "normal" else 1.0)), (errors, orders)
+    assert np.mean(orders) >= (1.7 if quantity == "normal" else 1.4), (errors, orders)
+
+
+@pytest.mark.parametrize("shape", ["sphere", "ellipsoid", "torus"])
+def test_angle_weighted_normals_converge_but_their_curvature_does_not(shape):
+    sizes, results = reports(shape, "mesh-angle")
+    h_mean = [r["h_mean"] for r in results]
+    normal_orders = observed_orders(h_mean, [r["normal_error_l2"] for r in results])
+    H_orders = observed_orders(h_mean, [r["H_error_l2"] for r in results])
+    print(shape, "mesh-angle normal orders", normal_orders, "H orders", H_orders)
+    assert np.all(normal_orders >= 1.1)
+    # Measured on the last refinement step: 0.33 (sphere), 0.68 (ellipsoid), 0.28 (torus).
+    assert H_orders[-1] < 0.9
 
 
 @pytest.mark.parametrize("shape, chi", [("sphere", 2), ("torus", 0), ("ellipsoid", 2)])

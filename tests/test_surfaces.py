@@ -180,7 +180,7 @@ def test_msh_and_meshio_files_round_trip(tmp_path):
         result = run_command([FLUIDSURF, "surface", str(out), "--json"], timeout=120)
         assert result.returncode == 0, result.stderr
         read = json.loads(result.stdout)
-        assert read["normal_source"] == "mesh-angle"
+        assert read["normal_source"] == "mesh-fit"
         for key in ("vertices", "cells", "euler_characteristic", "genus"):
             assert read[key] == built[key]
         for key in ("area", "volume", "h_max", "h_mean"):

@@ -1,7 +1,7 @@
 """Functionals measured at output steps (paper Section 4), as UFL forms.
 
     E_T = 1/2 (v, v),   E_N = 1/2 (V, V),   sigma_S = (H - H_S)^2 integrated,
-    e = || div_S v - V H ||_L2 (returned squared; the solver takes the root),
+    e_cellwise = || div_h v - V H ||_L2 (returned squared; the solver takes the root),
     L = int X x (v + V nu) dS (one form per component).
 """
 
@@ -11,6 +11,16 @@ import ufl
 
 from fluidsurf.forms.common import surface_divergence
 
+# The surface divergence in these forms. On the manifold mesh `ufl.grad` is already
+# the gradient along the triangles, so div_h v = tr(grad v) is the surface divergence
+# of S_h, piecewise constant for P1 v. The extended-field formula div v - nu.(grad v) nu
+# (paper Sec. 3.2, for a 3-D gradient) subtracts, on S_h, only the mismatch between the
+# vertex normal nu and the triangle normal, an O(h) term (even the exact Killing field,
+# whose P1 interpolant has div_h = 0, gets an O(h) error from it): div_error_extended.
+# A piecewise-constant div_h v against the smooth V H is itself capped at O(h) when V H
+# varies; the solver's headline e (div_error) therefore uses div_S v recovered at the
+# vertices like every other derivative of the scheme (solver/simulation.py).
+
 
 def measure_forms(mesh, normal_velocity, tangential_velocity, normal, mean_curvature,
                   sphere_curvature, dx) -> dict:
@@ -18,12 +28,14 @@ def measure_forms(mesh, normal_velocity, tangential_velocity, normal, mean_curva
     V, v, nu, H = normal_velocity, tangential_velocity, normal, mean_curvature
     X = ufl.SpatialCoordinate(mesh)
     momentum = ufl.cross(X, v + V * nu)
-    divergence_error = surface_divergence(v, nu) - V * H
+    divergence_error = ufl.div(v) - V * H
+    extended_divergence_error = surface_divergence(v, nu) - V * H
     forms = {
         "E_T": 0.5 * ufl.dot(v, v) * dx,
         "E_N": 0.5 * V**2 * dx,
         "sigma_S": (H - sphere_curvature) ** 2 * dx,
-        "div_error_squared": divergence_error**2 * dx,
+        "div_error_cellwise_squared": divergence_error**2 * dx,
+        "div_error_extended_squared": extended_divergence_error**2 * dx,
         "area": ufl.as_ufl(1.0) * dx,
     }
     for i, axis in enumerate("xyz"):

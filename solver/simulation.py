@@ -290,10 +290,19 @@ class Simulation:
         mesh_normals = self.geometry.vertex_normals("angle")
         cosine = np.clip(np.sum(mesh_normals * self.normals, axis=1), -1.0, 1.0)
         drift = self.geometry.max_norm(np.degrees(np.arccos(cosine)))
+        # e = || div_S v - V H ||: div_S v of the P1 field recovered at the vertices
+        # (lumped projection, as the scheme recovers grad V, grad p and B), so that e
+        # measures the scheme and not the piecewise-constant div of P1 (forms/measures.py).
+        n = self.geometry.n_local
+        gradient = self.geometry.recover_vector_gradient(self.v.x.array[: 3 * n].reshape(-1, 3))
+        divergence = np.einsum("nii->n", gradient) - np.einsum(
+            "ni,nij,nj->n", self.normals, gradient, self.normals)
+        divergence_error = self.geometry.l2_norm(
+            divergence - self.V.x.array[:n] * self.mean_curvature.x.array[:n])
         return {
             "step": self.step_index, "t": self.t,
             "E_T": values["E_T"], "E_N": values["E_N"], "sigma_S": values["sigma_S"],
-            "div_error": math.sqrt(max(values["div_error_squared"], 0.0)),
+            "div_error": divergence_error,
             "area": report.area, "volume": report.volume,
             "extent_x": high[0] - low[0], "extent_y": high[1] - low[1],
             "extent_z": high[2] - low[2],
@@ -301,4 +310,6 @@ class Simulation:
             "normal_drift_deg": drift,
             "ksp_its": self.last_stats.iterations if self.last_stats else 0,
             "factorizations": self.solver.total.factorizations,
+            "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),
+            "div_error_extended": math.sqrt(max(values["div_error_extended_squared"], 0.0)),
         }

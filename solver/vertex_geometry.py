@@ -125,6 +125,17 @@ class VertexGeometry:
                 self.x, self.owned_cells, f, out))
         return gradient_sum / self.mass[:, None]
 
+    def recover_vector_gradient(self, field: np.ndarray) -> np.ndarray:
+        """Lumped L2 projection of grad_S of a P1^3 field at the vertices, (n_local, 3, 3).
+
+        Row i is the gradient of component i (the layout of accumulate_vector_gradient).
+        """
+        field = np.ascontiguousarray(field, dtype=np.float64)
+        gradient_sum = self._vertex_sum(
+            self._sum_tensor, lambda out: geometry.accumulate_vector_gradient(
+                self.x, self.owned_cells, field, out))
+        return (gradient_sum / self.mass[:, None]).reshape(-1, 3, 3)
+
     def vertex_normals(self, weighting: str = "angle") -> np.ndarray:
         """Unit vertex normals of the triangulation, weighted by angle or area."""
         normals = self._vertex_sum(

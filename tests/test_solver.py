@@ -70,30 +70,38 @@ def test_killing_field_is_free_of_viscous_dissipation_under_the_covariant_operat
     assert cartesian[-1] == pytest.approx(8 * math.pi / 3, rel=0.02)
 
 
-@pytest.mark.parametrize("viscous", ["covariant", "cartesian"])
-def test_killing_field_on_a_fixed_sphere(viscous):
-    """Frozen geometry, V = 0: the covariant default keeps the rotation; the literal
-    reading damps the energy like exp(-2 t / Re) (method.md, finding 3)."""
-    scene = killing_scene(0.1, 0.01, viscous=viscous)
+def fixed_sphere_killing_loss(h, viscous):
+    scene = killing_scene(h, 0.01, viscous=viscous)
     scene["model"] = {"surface": "fixed"}
     rows = simulate(scene, t_end=1.0, every=10)
-    ratio = rows["E_T"][-1] / rows["E_T"][0]
-    print(viscous, "E_T ratio", ratio, "L_y", rows["L_y"][[0, -1]])
-    if viscous == "covariant":
-        assert ratio > 0.99
-        assert abs(rows["L_y"][-1] / rows["L_y"][0] - 1) < 0.01
-    else:
-        # dE_T/dt = -(1/Re) int |B v|^2 = -(2/Re) E_T on the unit sphere (B = -P).
-        assert ratio == pytest.approx(math.exp(-2.0), rel=0.1)
+    return 1 - rows["E_T"][-1] / rows["E_T"][0], 1 - rows["L_y"][-1] / rows["L_y"][0]
+
+
+def test_killing_field_is_kept_on_a_fixed_sphere():
+    """Frozen geometry, V = 0: under the covariant default the Killing field loses energy
+    and angular momentum only by discretisation error, which falls like h^2."""
+    coarse, fine = fixed_sphere_killing_loss(0.2, "covariant"), fixed_sphere_killing_loss(
+        0.1, "covariant")
+    print("energy / momentum loss over t = 1: h = 0.2", coarse, "h = 0.1", fine)
+    assert 0 <= fine[0] < 0.02 and abs(fine[1]) < 0.02
+    assert coarse[0] / fine[0] > 3.0
+
+
+def test_cartesian_reading_damps_a_killing_field():
+    """The literal component reading: dE_T/dt = -(1/Re) int |B v|^2 = -(2/Re) E_T on the
+    unit sphere (B = -P), so E_T(1) / E_T(0) = exp(-2) (method.md, finding 3)."""
+    energy_loss, _ = fixed_sphere_killing_loss(0.1, "cartesian")
+    assert 1 - energy_loss == pytest.approx(math.exp(-2.0), rel=0.05)
 
 
 # -- the perturbed sphere under the converged preset ----------------------------------
 
 
 def test_converged_preset_agrees_between_tau_and_half_tau_through_the_first_peak():
-    t_end, h = 0.4, 0.15
-    coarse = simulate(perturbed_scene(h, 0.01), t_end, every=1)
-    fine = simulate(perturbed_scene(h, 0.005), t_end, every=2)
+    h, tau = 0.15, 4.9e-3  # the paper's tau
+    t_end = 80 * tau
+    coarse = simulate(perturbed_scene(h, tau), t_end, every=1)
+    fine = simulate(perturbed_scene(h, tau / 2), t_end, every=2)
     for key in ("E_N", "E_T"):
         scale = np.max(fine[key])
         difference = np.max(np.abs(coarse[key] - fine[key])) / scale
@@ -135,14 +143,15 @@ def test_killing_benchmark_flattens_and_keeps_angular_momentum():
 
 def test_divergence_error_falls_at_second_order_in_h():
     """e = ||div_S v - V H|| at t = 0.25 on the Killing benchmark, h^2/tau fixed."""
-    sizes, errors = [0.2, 0.14, 0.1], []
+    sizes, errors, cellwise = [0.2, 0.14, 0.1], [], []
     for h in sizes:
         tau = 0.25 / round(0.25 / (0.447 * h**2))
         rows = simulate(killing_scene(h, tau), t_end=0.25, every=1)
         errors.append(rows["div_error"][-1])
-    h_mean = np.array(sizes)
-    orders = observed_orders(h_mean, errors)
-    print("e", errors, "orders", orders)
+        cellwise.append(rows["div_error_cellwise"][-1])
+    orders = observed_orders(sizes, errors)
+    print("e", errors, "orders", orders, "e_cellwise", cellwise,
+          observed_orders(sizes, cellwise))
     assert np.all(orders >= 1.5)
 
 

@@ -29,7 +29,8 @@ PYTEST_ARGS ?=
 .PHONY: demo test deps install cpp-test pytest bench clean
 
 demo: install
-	$(VENV)/bin/fluidsurf surface perturbed-sphere --h 0.0468
+	$(VENV)/bin/fluidsurf run demos/perturbed_sphere.toml --out runs/demo --set surface.h=0.08 \
+		--set time.t_end=1.0 --set output.every=10
 
 test: install cpp-test pytest
 

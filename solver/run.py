@@ -28,8 +28,13 @@ def _progress_line(row: dict, per_step: float, remaining_steps: int, area0: floa
 
 
 def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
-              progress: bool = True, command: list[str] | None = None) -> list[dict]:
-    """Run `scene` to t_end writing into out_dir; returns the measure rows."""
+              progress: bool = True, command: list[str] | None = None,
+              on_output=None) -> list[dict]:
+    """Run `scene` to t_end writing into out_dir; returns the measure rows.
+
+    on_output(simulation, row), if given, is called (collectively) at every output step,
+    e.g. by a demo that records slices of the surface.
+    """
     start = time.perf_counter()
     simulation = Simulation(scene, comm)
     output = RunOutput(out_dir, simulation, command)
@@ -47,6 +52,8 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
             output.write_surface()
         if settings.checkpoint:
             output.write_state()
+        if on_output is not None:
+            on_output(simulation, row)
         simulation.times.output += time.perf_counter() - written
         return row
 

@@ -1,0 +1,79 @@
+"""Fig. 1 of Reuther, Nitschke & Voigt (2020): relaxation of a perturbed sphere.
+
+The surface r = 1 + r0 cos(phi) sin(3 theta), r0 = 0.4, starts at rest; the Helfrich
+force drives a normal velocity V, and inextensibility (div_S v = V H) forces a tangential
+flow v. The figure shows snapshots (here: surface.pvd, open it in ParaView), the
+kinetic energies E_T = 1/2 int |v|^2, E_N = 1/2 int V^2 and E_T + E_N against t, and E_T
+against E_N. Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.1).
+
+    .venv/bin/python demos/fig1_perturbed_sphere.py [--quick] [--preset converged|paper]
+        [--out DIR] [--t-end T]
+
+The paper's own preset blows up between t = 2 and 3 (method.md, finding 4), so
+`--preset paper` stops at t = 2 unless --t-end says otherwise.
+"""
+
+import argparse
+import pathlib
+
+import numpy as np
+from mpi4py import MPI
+
+from fluidsurf.solver.run import run_scene
+from fluidsurf.solver.scene import load_scene
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="coarse mesh, short time (CI)")
+    parser.add_argument("--preset", default="converged", choices=["converged", "paper"])
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--t-end", type=float, default=None)
+    args = parser.parse_args()
+
+    overrides = [f'numerics.preset="{args.preset}"']
+    t_end = args.t_end or (2.0 if args.preset == "paper" else 10.0)
+    if args.quick:
+        overrides += ["surface.h=0.2", "time.tau=0.01", "output.every=5"]
+        t_end = args.t_end or 0.5
+    overrides.append(f"time.t_end={t_end}")
+    out = pathlib.Path(args.out or f"runs/fig1_{args.preset}{'_quick' if args.quick else ''}")
+    scene = load_scene(str(HERE / "perturbed_sphere.toml"), overrides)
+    rows = run_scene(scene, str(out), MPI.COMM_WORLD)
+    if MPI.COMM_WORLD.rank != 0:
+        return
+
+    data = {key: np.array([row[key] for row in rows]) for key in rows[0]}
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    axes[0].plot(data["t"], data["E_T"], label=r"$E_T$")
+    axes[0].plot(data["t"], data["E_N"], label=r"$E_N$")
+    axes[0].plot(data["t"], data["E_T"] + data["E_N"], "k--", label=r"$E_T + E_N$")
+    axes[0].set_xlabel("t"), axes[0].legend()
+    axes[1].plot(data["E_N"], data["E_T"])
+    axes[1].set_xlabel(r"$E_N$"), axes[1].set_ylabel(r"$E_T$")
+    figure.suptitle(f"Fig. 1: perturbed sphere, preset {args.preset}")
+    figure.tight_layout()
+    figure.savefig(out / "fig1_energies.png", dpi=110)
+
+    for key in ("E_N", "E_T"):
+        peak = int(np.argmax(data[key]))
+        print(f"fig1: peak {key} = {data[key][peak]:.4f} at t = {data['t'][peak]:.4f}")
+    area_drift = np.max(np.abs(data["area"] / data["area"][0] - 1))
+    print(f"fig1: sigma_S {data['sigma_S'][0]:.4g} -> {data['sigma_S'][-1]:.4g}, "
+          f"max |A/A0 - 1| = {area_drift:.2e}; figure in {out / 'fig1_energies.png'}")
+    # The demo checks its own result: finite energies, and the converged preset keeps
+    # the area (the paper's preset is shown as printed, whatever it does).
+    assert np.all(np.isfinite(data["E_N"])) and np.all(np.isfinite(data["E_T"]))
+    if args.preset == "converged":
+        assert area_drift < 0.01, area_drift
+
+
+if __name__ == "__main__":
+    main()

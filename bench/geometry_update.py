@@ -19,18 +19,8 @@ import time
 import numpy as np
 from mpi4py import MPI
 
+from fluidsurf.solver.run_output import cpu_name
 from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def time_call(comm, function, repeats):

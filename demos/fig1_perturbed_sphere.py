@@ -13,43 +13,26 @@ The paper's own preset blows up between t = 2 and 3 (method.md, finding 4), so
 `--preset paper` stops at t = 2 unless --t-end says otherwise.
 """
 
-import argparse
 import pathlib
 
 import numpy as np
 from mpi4py import MPI
 
+from fluidsurf.solver.figures import columns, demo_parser, demo_scene, pyplot
 from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import load_scene
 
 HERE = pathlib.Path(__file__).resolve().parent
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="coarse mesh, short time (CI)")
-    parser.add_argument("--preset", default="converged", choices=["converged", "paper"])
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--t-end", type=float, default=None)
-    args = parser.parse_args()
-
-    overrides = [f'numerics.preset="{args.preset}"']
-    t_end = args.t_end or (2.0 if args.preset == "paper" else 10.0)
-    if args.quick:
-        overrides += ["surface.h=0.2", "time.tau=0.01", "output.every=5"]
-        t_end = args.t_end or 0.5
-    overrides.append(f"time.t_end={t_end}")
-    out = pathlib.Path(args.out or f"runs/fig1_{args.preset}{'_quick' if args.quick else ''}")
-    scene = load_scene(str(HERE / "perturbed_sphere.toml"), overrides)
+    args = demo_parser(__doc__).parse_args()
+    scene, out = demo_scene(args, HERE / "perturbed_sphere.toml", "fig1")
     rows = run_scene(scene, str(out), MPI.COMM_WORLD)
     if MPI.COMM_WORLD.rank != 0:
         return
 
-    data = {key: np.array([row[key] for row in rows]) for key in rows[0]}
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    data = columns(rows)
+    plt = pyplot()
 
     figure, axes = plt.subplots(1, 2, figsize=(10, 4))
     axes[0].plot(data["t"], data["E_T"], label=r"$E_T$")

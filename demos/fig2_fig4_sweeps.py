@@ -10,15 +10,14 @@ is not drawn yet.
         [--preset converged|paper] [--out DIR] [--t-end T]
 """
 
-import argparse
 import pathlib
 
 import numpy as np
 from mpi4py import MPI
 
 from fluidsurf.solver.analysis import power_spectrum
+from fluidsurf.solver.figures import demo_parser, demo_scene, pyplot
 from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import load_scene
 
 HERE = pathlib.Path(__file__).resolve().parent
 RE_VALUES = (0.1, 0.5, 1.0, 2.0, 3.0)
@@ -26,32 +25,23 @@ BE_VALUES = (0.25, 0.33, 0.5, 1.0)
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = demo_parser(__doc__)
     parser.add_argument("--benchmark", default="perturbed", choices=["perturbed", "killing"])
-    parser.add_argument("--quick", action="store_true", help="coarse mesh, short time (CI)")
-    parser.add_argument("--preset", default="converged", choices=["converged", "paper"])
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--t-end", type=float, default=None)
     args = parser.parse_args()
 
     figure_number = 2 if args.benchmark == "perturbed" else 4
     scene_file = HERE / ("perturbed_sphere.toml" if args.benchmark == "perturbed" else "killing.toml")
-    t_end = args.t_end or (2.0 if args.preset == "paper" else 10.0)
-    base = [f'numerics.preset="{args.preset}"', "output.plots=false", "output.pvd_every=1000000"]
-    re_values, be_values = RE_VALUES, BE_VALUES
-    if args.quick:
-        base += ["surface.h=0.25", "time.tau=0.02", "output.every=2"]
-        t_end = args.t_end or 0.2
-        re_values, be_values = (0.5, 2.0), (0.5, 1.0)
-    base.append(f"time.t_end={t_end}")
-    out = pathlib.Path(args.out or f"runs/fig{figure_number}_{args.preset}"
-                       f"{'_quick' if args.quick else ''}")
+    quiet = ["output.plots=false", "output.pvd_every=1000000"]
+    quick = ["surface.h=0.25", "time.tau=0.02", "output.every=2"]
+    re_values, be_values = ((0.5, 2.0), (0.5, 1.0)) if args.quick else (RE_VALUES, BE_VALUES)
 
     sweeps = {"Re": [], "Be": []}
     for name, values, fixed in (("Re", re_values, "model.Be=2.0"),
                                 ("Be", be_values, "model.Re=1.0")):
         for value in values:
-            scene = load_scene(str(scene_file), base + [fixed, f"model.{name}={value}"])
+            scene, out = demo_scene(args, scene_file, f"fig{figure_number}", quick=quick,
+                                    quick_t_end=0.2,
+                                    extra=quiet + [fixed, f"model.{name}={value}"])
             rows = run_scene(scene, str(out / f"{name}_{value:g}"), MPI.COMM_WORLD,
                              progress=False)
             t = np.array([row["t"] for row in rows])
@@ -63,11 +53,7 @@ def main():
     if MPI.COMM_WORLD.rank != 0:
         return
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     figure, axes = plt.subplots(2, 2, figsize=(11, 8))
     for row, name in enumerate(("Re", "Be")):
         for value, t, sigma in sweeps[name]:

@@ -11,38 +11,25 @@ Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.2).
         [--out DIR] [--t-end T]
 """
 
-import argparse
 import pathlib
 
 import numpy as np
 from mpi4py import MPI
 
 from fluidsurf.solver.analysis import slice_segments
+from fluidsurf.solver.figures import columns, demo_parser, demo_scene, pyplot
 from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.surface_report import gather_vertex_data
 
 HERE = pathlib.Path(__file__).resolve().parent
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="coarse mesh, short time (CI)")
-    parser.add_argument("--preset", default="converged", choices=["converged", "paper"])
-    parser.add_argument("--out", default=None)
-    parser.add_argument("--t-end", type=float, default=None)
+    parser = demo_parser(__doc__)
     parser.add_argument("--slices", type=int, default=20, help="contours in [0, 10]")
     args = parser.parse_args()
-
-    overrides = [f'numerics.preset="{args.preset}"']
-    t_end = args.t_end or (2.0 if args.preset == "paper" else 10.0)
-    if args.quick:
-        overrides += ["surface.h=0.2", "time.tau=0.01", "output.every=5"]
-        t_end = args.t_end or 0.5
-    overrides.append(f"time.t_end={t_end}")
-    out = pathlib.Path(args.out or f"runs/fig3_{args.preset}{'_quick' if args.quick else ''}")
-    scene = load_scene(str(HERE / "killing.toml"), overrides)
-    slice_times = list(np.linspace(0, min(10.0, t_end), args.slices))
+    scene, out = demo_scene(args, HERE / "killing.toml", "fig3")
+    slice_times = list(np.linspace(0, min(10.0, scene.time.t_end), args.slices))
     contours = []
 
     def record_slice(simulation, row):
@@ -57,11 +44,8 @@ def main():
     if MPI.COMM_WORLD.rank != 0:
         return
 
-    data = {key: np.array([row[key] for row in rows]) for key in rows[0]}
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    data = columns(rows)
+    plt = pyplot()
     from matplotlib.collections import LineCollection
 
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.5))

@@ -27,6 +27,18 @@ MEASURE_COLUMNS = ("step", "t", "E_T", "E_N", "sigma_S", "div_error", "area", "v
                    "normal_drift_deg", "ksp_its", "wall_s")
 
 
+def cpu_name() -> str:
+    """The processor's model name (for benchmark figures and provenance)."""
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def git_commit() -> str | None:
     here = pathlib.Path(__file__).resolve().parent
     try:
@@ -116,7 +128,7 @@ class RunOutput:
             "dolfinx_version": dolfinx.__version__,
             "petsc_version": ".".join(map(str, PETSc.Sys.getVersion())),
             "python": platform.python_version(),
-            "machine": platform.node(), "cpu_count": os.cpu_count(),
+            "machine": platform.node(), "cpu": cpu_name(), "cpu_count": os.cpu_count(),
             "ranks": self.comm.size,
             "command": self.command,
             "started_utc": self.started.isoformat(),

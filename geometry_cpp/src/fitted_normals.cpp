@@ -1,6 +1,8 @@
 // Quadric (height-function) fitted vertex normals; conventions and formulas in geometry.h.
 #include "fluidsurf/geometry.h"
 
+#include "internal.h"
+
 #include <Eigen/Dense>
 
 #include <cmath>
@@ -12,32 +14,7 @@
 namespace fluidsurf {
 namespace {
 
-using Vec3 = Eigen::Vector3d;
-
-[[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
-
-void require_rows(Eigen::Index rows, Eigen::Index expected, const char* name,
-                  const char* shape) {
-  if (rows != expected) {
-    std::ostringstream os;
-    os << name << " must have shape " << shape << " with " << expected << " rows, got "
-       << rows;
-    fail(os.str());
-  }
-}
-
-void require_valid_cells(const Eigen::Ref<const RowMatrixX3i>& cells, Eigen::Index n_vertices) {
-  for (Eigen::Index c = 0; c < cells.rows(); ++c)
-    for (int k = 0; k < 3; ++k) {
-      const std::int32_t v = cells(c, k);
-      if (v < 0 || v >= n_vertices) {
-        std::ostringstream os;
-        os << "cells[" << c << ", " << k << "] = " << v << " is outside [0, " << n_vertices
-           << ")";
-        fail(os.str());
-      }
-    }
-}
+using namespace detail;  // fail, require_rows, require_valid_cells, Vec3 (internal.h)
 
 /// Throws unless provisional_normals row i has a positive finite norm.
 void require_normal(const Eigen::Ref<const RowMatrixX3d>& normals, Eigen::Index i) {

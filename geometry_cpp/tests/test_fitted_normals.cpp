@@ -3,6 +3,8 @@
 // partition independence and argument checks.
 #include "fluidsurf/geometry.h"
 
+#include "test_meshes.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -16,61 +18,11 @@
 #include <vector>
 
 using namespace fluidsurf;
+using namespace fluidsurf_test;  // Mesh, make_mesh, icosphere, tetrahedron (test_meshes.h)
 
 namespace {
 
-struct FitMesh {
-  RowMatrixX3d x;
-  RowMatrixX3i cells;
-};
-
-FitMesh to_mesh(const std::vector<Eigen::Vector3d>& pts,
-                const std::vector<std::array<int, 3>>& tris) {
-  FitMesh m;
-  m.x.resize(static_cast<Eigen::Index>(pts.size()), 3);
-  for (std::size_t i = 0; i < pts.size(); ++i) m.x.row(i) = pts[i].transpose();
-  m.cells.resize(static_cast<Eigen::Index>(tris.size()), 3);
-  for (std::size_t c = 0; c < tris.size(); ++c)
-    for (int k = 0; k < 3; ++k) m.cells(c, k) = tris[c][k];
-  return m;
-}
-
-/// Subdivided icosahedron on the unit sphere, outward-oriented.
-FitMesh unit_icosphere(int levels) {
-  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-  std::vector<Eigen::Vector3d> pts = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0},
-                                      {0, -1, t}, {0, 1, t}, {0, -1, -t}, {0, 1, -t},
-                                      {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
-  std::vector<std::array<int, 3>> tris = {
-      {0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-      {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-      {3, 8, 9},  {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-  for (auto& p : pts) p.normalize();
-  for (int l = 0; l < levels; ++l) {
-    std::map<std::pair<int, int>, int> mid;
-    auto midpoint = [&](int a, int b) {
-      const auto key = std::make_pair(std::min(a, b), std::max(a, b));
-      auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      pts.push_back((pts[a] + pts[b]).normalized());
-      const int id = static_cast<int>(pts.size()) - 1;
-      mid[key] = id;
-      return id;
-    };
-    std::vector<std::array<int, 3>> next;
-    for (const auto& c : tris) {
-      const int a = midpoint(c[0], c[1]), b = midpoint(c[1], c[2]), d = midpoint(c[2], c[0]);
-      next.push_back({c[0], a, d});
-      next.push_back({c[1], b, a});
-      next.push_back({c[2], d, b});
-      next.push_back({a, b, d});
-    }
-    tris = std::move(next);
-  }
-  return to_mesh(pts, tris);
-}
-
-double mean_edge(const FitMesh& m) {
+double mean_edge(const Mesh& m) {
   const MeshMeasures mm = measure_mesh(m.x, m.cells);
   return mm.edge_length_sum / static_cast<double>(mm.edge_count);
 }
@@ -78,8 +30,8 @@ double mean_edge(const FitMesh& m) {
 /// Icosphere with every vertex moved tangentially by 0.2 h in a random direction
 /// (h = mean edge length) and re-projected to the unit sphere: breaks the symmetry that
 /// makes plain vertex normals accurate on the regular icosphere.
-FitMesh jittered_icosphere(int levels, unsigned seed = 20240611u) {
-  FitMesh m = unit_icosphere(levels);
+Mesh jittered_icosphere(int levels, unsigned seed = 20240611u) {
+  Mesh m = icosphere(levels);
   const double h = mean_edge(m);
   std::mt19937 rng(seed + static_cast<unsigned>(levels));
   std::normal_distribution<double> gauss(0.0, 1.0);
@@ -96,11 +48,34 @@ double max_row_error(const RowMatrixX3d& a, const RowMatrixX3d& b) {
   return (a - b).rowwise().norm().maxCoeff();
 }
 
+/// Errors of a convergence study of the fitted normals, one entry per refinement level:
+/// max normal error of the fitted and of the angle-weighted normals, max and mass-weighted
+/// mean square of the mean-curvature error, max Gauss-curvature error, mean edge length.
+struct ConvergenceStudy {
+  std::vector<double> fit_err, angle_err, h_max, h_ms, k_max, edge;
+
+  /// Observed order of the error series e from level l - 1 to level l (in the mean edge).
+  double order(const std::vector<double>& e, std::size_t l) const {
+    return std::log(e[l - 1] / e[l]) / std::log(edge[l - 1] / edge[l]);
+  }
+
+  /// Prints level l >= 1 (study levels start at 2): every error and its observed order;
+  /// normal_error names the normal error measured.
+  void print(const char* surface, const char* normal_error, std::size_t l) const {
+    std::printf("%s level %zu->%zu h %.4f: fitted %s %.3e (order %.2f), angle %.3e "
+                "(order %.2f); H max %.3e (order %.2f), H mean sq %.3e (order %.2f), "
+                "K max %.3e (order %.2f)\n",
+                surface, l + 1, l + 2, edge[l], normal_error, fit_err[l], order(fit_err, l),
+                angle_err[l], order(angle_err, l), h_max[l], order(h_max, l), h_ms[l],
+                order(h_ms, l), k_max[l], order(k_max, l));
+  }
+};
+
 /// Closed "pillow": the graph z = 1 + q(x, y) over [-1, 1]^2 on an (n+1)^2 grid with
 /// jittered interior nodes, a flat bottom z = -1 and a vertical wall joining the two
 /// boundary loops; outward-oriented. top_index(i, j) is the top grid node (i, j).
 struct Pillow {
-  FitMesh mesh;
+  Mesh mesh;
   int n = 0;
   int top_index(int i, int j) const { return i * (n + 1) + j; }
 };
@@ -153,7 +128,7 @@ Pillow pillow(int n) {
     tris.push_back({off + t0, off + t1, t1});
     tris.push_back({off + t0, t1, t0});
   }
-  p.mesh = to_mesh(pts, tris);
+  p.mesh = make_mesh(pts, tris);
   return p;
 }
 
@@ -183,38 +158,31 @@ TEST(FittedNormals, JitteredIcosphereConverges) {
   // 1.98, 1.89; mass-weighted mean of (H + 2)^2 order 3.97, 3.97, 4.00 (~ RMS order 2).
   // Thresholds are set a little below these measured values (the generic order-2 claim
   // is tested on the ellipsoid below).
-  std::vector<double> fit_err, angle_err, h_max, h_ms, k_max, edge;
+  ConvergenceStudy s;
   for (int level = 2; level <= 5; ++level) {
-    const FitMesh m = jittered_icosphere(level);
+    const Mesh m = jittered_icosphere(level);
     const RowMatrixX3d exact = m.x;  // unit sphere: nu = x
     const RowMatrixX3d angle = vertex_normals(m.x, m.cells, NormalWeighting::angle);
     const RowMatrixX3d fitted = fitted_vertex_normals(m.x, m.cells, 2);
     EXPECT_LT((fitted.rowwise().norm().array() - 1.0).abs().maxCoeff(), 1e-14);
-    fit_err.push_back(max_row_error(fitted, exact));
-    angle_err.push_back(max_row_error(angle, exact));
+    s.fit_err.push_back(max_row_error(fitted, exact));
+    s.angle_err.push_back(max_row_error(angle, exact));
     const Curvature c = curvature(m.x, m.cells, fitted);
     const VectorXd mass = lumped_mass(m.x, m.cells);
     const Eigen::ArrayXd dh = c.mean.array() + 2.0;
-    h_max.push_back(dh.abs().maxCoeff());
-    h_ms.push_back((mass.array() * dh.square()).sum() / mass.sum());
-    k_max.push_back((c.gauss.array() - 1.0).abs().maxCoeff());
-    edge.push_back(mean_edge(m));
-    EXPECT_LT(fit_err.back(), angle_err.back());
+    s.h_max.push_back(dh.abs().maxCoeff());
+    s.h_ms.push_back((mass.array() * dh.square()).sum() / mass.sum());
+    s.k_max.push_back((c.gauss.array() - 1.0).abs().maxCoeff());
+    s.edge.push_back(mean_edge(m));
+    EXPECT_LT(s.fit_err.back(), s.angle_err.back());
   }
-  for (std::size_t l = 1; l < edge.size(); ++l) {
-    const double rate = std::log(edge[l - 1] / edge[l]);
-    auto order = [&](const std::vector<double>& e) { return std::log(e[l - 1] / e[l]) / rate; };
-    std::printf("sphere level %zu->%zu h %.4f: fitted max|nu-x| %.3e (order %.2f), angle "
-                "%.3e (order %.2f); H max %.3e (order %.2f), H mean sq %.3e (order %.2f), "
-                "K max %.3e (order %.2f)\n",
-                l + 1, l + 2, edge[l], fit_err[l], order(fit_err), angle_err[l],
-                order(angle_err), h_max[l], order(h_max), h_ms[l], order(h_ms), k_max[l],
-                order(k_max));
-    EXPECT_GT(order(fit_err), 2.5);
-    EXPECT_GT(order(h_max), 1.6);
-    EXPECT_GT(order(h_ms), 3.5);
+  for (std::size_t l = 1; l < s.edge.size(); ++l) {
+    s.print("sphere", "max|nu-x|", l);
+    EXPECT_GT(s.order(s.fit_err, l), 2.5);
+    EXPECT_GT(s.order(s.h_max, l), 1.6);
+    EXPECT_GT(s.order(s.h_ms, l), 3.5);
   }
-  EXPECT_GT(angle_err.back(), 100.0 * fit_err.back());
+  EXPECT_GT(s.angle_err.back(), 100.0 * s.fit_err.back());
 }
 
 TEST(FittedNormals, JitteredEllipsoidSecondOrder) {
@@ -230,9 +198,9 @@ TEST(FittedNormals, JitteredEllipsoidSecondOrder) {
   // first asked for, because the measured last step is 0.87).
   const Eigen::Vector3d axes(1.0, 0.8, 0.6);
   const double abc2 = std::pow(axes.prod(), 2);
-  std::vector<double> fit_err, angle_err, h_max, h_ms, k_max, edge;
+  ConvergenceStudy s;
   for (int level = 2; level <= 5; ++level) {
-    FitMesh m = jittered_icosphere(level);
+    Mesh m = jittered_icosphere(level);
     m.x = m.x * axes.asDiagonal();
     RowMatrixX3d exact(m.x.rows(), 3);
     VectorXd h_exact(m.x.rows()), k_exact(m.x.rows());
@@ -245,30 +213,24 @@ TEST(FittedNormals, JitteredEllipsoidSecondOrder) {
       k_exact[i] = 1.0 / (abc2 * k * k * k * k);
     }
     const RowMatrixX3d fitted = fitted_vertex_normals(m.x, m.cells, 2);
-    fit_err.push_back(max_row_error(fitted, exact));
-    angle_err.push_back(max_row_error(vertex_normals(m.x, m.cells, NormalWeighting::angle), exact));
+    s.fit_err.push_back(max_row_error(fitted, exact));
+    s.angle_err.push_back(
+        max_row_error(vertex_normals(m.x, m.cells, NormalWeighting::angle), exact));
     const Curvature c = curvature(m.x, m.cells, fitted);
     const VectorXd mass = lumped_mass(m.x, m.cells);
     const Eigen::ArrayXd dh = c.mean.array() - h_exact.array();
-    h_max.push_back(dh.abs().maxCoeff());
-    h_ms.push_back((mass.array() * dh.square()).sum() / mass.sum());
-    k_max.push_back((c.gauss - k_exact).cwiseAbs().maxCoeff());
-    edge.push_back(mean_edge(m));
+    s.h_max.push_back(dh.abs().maxCoeff());
+    s.h_ms.push_back((mass.array() * dh.square()).sum() / mass.sum());
+    s.k_max.push_back((c.gauss - k_exact).cwiseAbs().maxCoeff());
+    s.edge.push_back(mean_edge(m));
   }
-  for (std::size_t l = 1; l < edge.size(); ++l) {
-    const double rate = std::log(edge[l - 1] / edge[l]);
-    auto order = [&](const std::vector<double>& e) { return std::log(e[l - 1] / e[l]) / rate; };
-    std::printf("ellipsoid level %zu->%zu h %.4f: fitted max|nu-nu_ex| %.3e (order %.2f), "
-                "angle %.3e (order %.2f); H max %.3e (order %.2f), H mean sq %.3e "
-                "(order %.2f), K max %.3e (order %.2f)\n",
-                l + 1, l + 2, edge[l], fit_err[l], order(fit_err), angle_err[l],
-                order(angle_err), h_max[l], order(h_max), h_ms[l], order(h_ms), k_max[l],
-                order(k_max));
-    EXPECT_GT(order(fit_err), 1.8);
-    EXPECT_GT(order(h_max), 0.75);
-    EXPECT_GT(order(h_ms), 1.8);
-    EXPECT_GT(order(k_max), 0.85);
-    EXPECT_LT(fit_err[l], angle_err[l]);
+  for (std::size_t l = 1; l < s.edge.size(); ++l) {
+    s.print("ellipsoid", "max|nu-nu_ex|", l);
+    EXPECT_GT(s.order(s.fit_err, l), 1.8);
+    EXPECT_GT(s.order(s.h_max, l), 0.75);
+    EXPECT_GT(s.order(s.h_ms, l), 1.8);
+    EXPECT_GT(s.order(s.k_max, l), 0.85);
+    EXPECT_LT(s.fit_err[l], s.angle_err[l]);
   }
 }
 
@@ -279,7 +241,7 @@ TEST(FittedNormals, QuadricGraphIsReproducedExactly) {
   // the graph. (With a tilted provisional normal the graph is not a quadric graph over the
   // tilted plane; the fit is then O(h^2) only.)
   const Pillow p = pillow(10);
-  const FitMesh& m = p.mesh;
+  const Mesh& m = p.mesh;
   const SurfaceCheck s = check_surface(m.x, m.cells);
   ASSERT_TRUE(s.ok) << s.problem << ": " << s.message;
   ASSERT_FALSE(s.inward);
@@ -305,8 +267,7 @@ TEST(FittedNormals, QuadricGraphIsReproducedExactly) {
 TEST(FittedNormals, LowValenceFallsBackToPlaneFit) {
   // Regular tetrahedron: valence 3, the 5x5 system has rank 3 -> plane fit through the three
   // neighbours, which by symmetry is orthogonal to x_i.
-  const FitMesh t = to_mesh({{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}},
-                            {{0, 1, 2}, {0, 3, 1}, {0, 2, 3}, {1, 3, 2}});
+  const Mesh t = tetrahedron();
   for (int passes : {0, 1, 2, 3}) {
     const RowMatrixX3d n = fitted_vertex_normals(t.x, t.cells, passes);
     ASSERT_TRUE(n.allFinite());
@@ -315,14 +276,14 @@ TEST(FittedNormals, LowValenceFallsBackToPlaneFit) {
       EXPECT_LT((n.row(i) - t.x.row(i).normalized()).norm(), 1e-12) << "passes " << passes;
   }
   // Octahedron (valence 4): rank 4 < 5, plane fallback, exact by symmetry too.
-  const FitMesh o = to_mesh({{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
-                            {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
-                             {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
+  const Mesh o = make_mesh({{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
+                           {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
+                            {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
   ASSERT_TRUE(check_surface(o.x, o.cells).ok);
   const RowMatrixX3d no = fitted_vertex_normals(o.x, o.cells);
   EXPECT_LT(max_row_error(no, o.x), 1e-12);
   // Perturbed tetrahedron: still finite unit normals, pointing outward.
-  FitMesh tp = t;
+  Mesh tp = t;
   tp.x(0, 0) += 0.3;
   tp.x(2, 2) -= 0.2;
   const RowMatrixX3d np = fitted_vertex_normals(tp.x, tp.cells);
@@ -338,7 +299,7 @@ TEST(FittedNormals, LowValenceFallsBackToPlaneFit) {
 }
 
 TEST(FittedNormals, MomentLayoutAndPartitionIndependence) {
-  const FitMesh m = jittered_icosphere(2);
+  const Mesh m = jittered_icosphere(2);
   const RowMatrixX3d prov = vertex_normals(m.x, m.cells, NormalWeighting::angle);
   RowMatrixX20d full = RowMatrixX20d::Zero(m.x.rows(), 20);
   accumulate_quadric_fit(m.x, m.cells, prov, full);
@@ -375,7 +336,7 @@ TEST(FittedNormals, MomentLayoutAndPartitionIndependence) {
 }
 
 TEST(FittedNormals, ArgumentChecks) {
-  const FitMesh m = unit_icosphere(1);
+  const Mesh m = icosphere(1);
   RowMatrixX3d prov = m.x;
   prov.row(5).setZero();
   RowMatrixX20d moments = RowMatrixX20d::Zero(m.x.rows(), 20);

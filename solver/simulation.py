@@ -167,6 +167,8 @@ class Simulation:
         }
         rows = {field: builders[field]() for field in fields}
         self.fields = fields
+        solution = {"V": self.V, "v": self.v_star, "p": self.p, "H": self.H_star}
+        self.solution_functions = [solution[f] for f in fields]
         self.field_spaces = [spaces[f] for f in fields]
         self.a = [[fem.form(rows[i][0][j]) if rows[i][0].get(j) is not None else None
                    for j in fields] for i in fields]
@@ -175,7 +177,7 @@ class Simulation:
                      for space in self.field_spaces]
         self.A = create_matrix_block(self.a)
         self.b = create_vector_block(self.maps)
-        self.x = self.A.createVecRight()
+        self.x = create_vector_block(self.maps)  # ghosted, like b
         solver = self.scene.solver
         self.solver = MonolithicSolver(self.A, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options)
@@ -199,18 +201,14 @@ class Simulation:
     def _split_solution(self):
         """Copy the block solution into V, v*, p (and H*), ghosts updated."""
         self.x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
-        targets = {"V": self.V, "v": self.v_star, "p": self.p, "H": self.H_star}
-        for name, values in zip(self.fields, get_local_vectors(self.x, self.maps)):
-            target = targets[name]
-            size = len(values)
-            target.x.array[:size] = values
+        for target, values in zip(self.solution_functions, get_local_vectors(self.x, self.maps)):
+            target.x.array[: len(values)] = values
             target.x.scatter_forward()
 
     def _initial_guess(self):
         """The last step's solution as the initial guess of the block vector."""
-        sources = {"V": self.V, "v": self.v_star, "p": self.p, "H": self.H_star}
-        blocks = [sources[name].x.array[: (m.size_local + m.num_ghosts) * bs].copy()
-                  for name, (m, bs) in zip(self.fields, self.maps)]
+        blocks = [function.x.array[: (m.size_local + m.num_ghosts) * bs].copy()
+                  for function, (m, bs) in zip(self.solution_functions, self.maps)]
         scatter_local_vectors(self.x, blocks, self.maps)
         self.x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
 
@@ -245,15 +243,14 @@ class Simulation:
         start = time.perf_counter()
         if self.scene.model.surface == "evolving":
             self._move_geometry(tau)
-        area = self.comm.allreduce(float(np.dot(
-            self.geometry.mass[: self.geometry.n_owned], np.ones(self.geometry.n_owned))),
-            op=MPI.SUM)
+        area = self.geometry.integrate(np.ones(self.geometry.n_local))
         self.parameters.A.value = area
         self.sphere_curvature.value = -2.0 / math.sqrt(area / (4 * math.pi))
         geometry_done = time.perf_counter()
         self._assemble()
         assembled = time.perf_counter()
-        self._initial_guess()
+        if self.scene.solver.method != "direct":
+            self._initial_guess()  # a direct solve ignores it
         step_number, t_next = self.step_index + 1, self.t + tau
         try:
             self.last_stats = self.solver.solve(self.b, self.x)
@@ -285,8 +282,9 @@ class Simulation:
                   for name, form in self.measure_forms.items()}
         report = self.geometry.report()
         x = self.geometry.x[: self.geometry.n_owned]
-        low = self.comm.allreduce(x.min(axis=0) if len(x) else np.full(3, np.inf), op=MPI.MIN)
-        high = self.comm.allreduce(x.max(axis=0) if len(x) else np.full(3, -np.inf), op=MPI.MAX)
+        low, high = np.empty(3), np.empty(3)
+        self.comm.Allreduce(x.min(axis=0) if len(x) else np.full(3, np.inf), low, op=MPI.MIN)
+        self.comm.Allreduce(x.max(axis=0) if len(x) else np.full(3, -np.inf), high, op=MPI.MAX)
         mesh_normals = self.geometry.vertex_normals("angle")
         cosine = np.clip(np.sum(mesh_normals * self.normals, axis=1), -1.0, 1.0)
         drift = self.geometry.max_norm(np.degrees(np.arccos(cosine)))

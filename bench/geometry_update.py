@@ -19,6 +19,7 @@ import time
 import numpy as np
 from mpi4py import MPI
 
+from fluidsurf.solver.cli import quiet_logging
 from fluidsurf.solver.run_output import cpu_name
 from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
 
@@ -67,6 +68,7 @@ def bench_size(comm, h, repeats):
 
 
 def main():
+    quiet_logging()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50)
     parser.add_argument("--sizes", type=float, nargs="+", default=[4.68e-2, 2.34e-2])

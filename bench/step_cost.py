@@ -10,20 +10,20 @@ the problem size, the solver method and the machine.
 
 import argparse
 import json
-import logging
 import platform
 import time
 
 import numpy as np
 from mpi4py import MPI
 
+from fluidsurf.solver.cli import quiet_logging
 from fluidsurf.solver.run_output import cpu_name
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
 
 
 def main():
-    logging.basicConfig(level=logging.WARNING)
+    quiet_logging()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scene")
     parser.add_argument("--set", dest="overrides", action="append", default=[])

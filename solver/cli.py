@@ -19,7 +19,7 @@ from fluidsurf.solver.errors import InputError, SurfaceError
 SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere")
 
 
-def _quiet_logging() -> None:
+def quiet_logging() -> None:
     # FFCx logs every JIT compile at INFO through the root logger, and a later
     # logging.basicConfig(level=INFO) in the JIT path would win if the root logger had
     # no handler yet: configure it first.
@@ -141,7 +141,7 @@ def _format_warning(message, category, filename, lineno, line=None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    _quiet_logging()
+    quiet_logging()
     warnings.formatwarning = _format_warning
     args = build_parser().parse_args(argv)
     try:

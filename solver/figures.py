@@ -16,6 +16,9 @@ QUICK_T_END = 0.5
 
 def demo_parser(doc: str) -> argparse.ArgumentParser:
     """--quick, --preset, --out, --t-end: the options every figure demo has."""
+    from fluidsurf.solver.cli import quiet_logging
+
+    quiet_logging()
     parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="coarse mesh, short time (CI)")
     parser.add_argument("--preset", default="converged", choices=["converged", "paper"])

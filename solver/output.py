@@ -65,4 +65,9 @@ def write_surface(path: str, surface: Surface, fields: dict[str, np.ndarray]) ->
     import meshio
 
     x, cells, values = gathered
-    meshio.write(str(target), meshio.Mesh(x, [("triangle", cells)], point_data=values))
+    mesh = meshio.Mesh(x, [("triangle", cells)], point_data=values)
+    if target.suffix == ".msh":
+        # meshio maps .msh to ANSYS by default; gmsh's ASCII 2.2 is what gmsh reads back.
+        meshio.write(str(target), mesh, file_format="gmsh22", binary=False)
+    else:
+        meshio.write(str(target), mesh)

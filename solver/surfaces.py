@@ -288,7 +288,7 @@ def _merge_coincident_vertices(raw: RawSurface, source: str) -> RawSurface:
     """Merge vertices at identical positions (STL-like files repeat them per triangle)."""
     if not np.all(np.isfinite(raw.x)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(raw.x), axis=1))[0])
-        raise SurfaceError(f"{source}: vertex {bad} has non-finite coordinates {raw.x[bad]}")
+        raise SurfaceError(f"{source}: non-finite coordinates: vertex {bad} = {raw.x[bad]}")
     unique, inverse = np.unique(raw.x, axis=0, return_inverse=True)
     if len(unique) == len(raw.x):
         return raw
@@ -298,6 +298,20 @@ def _merge_coincident_vertices(raw: RawSurface, source: str) -> RawSurface:
     warnings.warn(f"{source}: merged {len(raw.x) - len(unique)} vertices at coincident "
                   "positions", stacklevel=3)
     return RawSurface(x=unique, cells=cells, normals=None)
+
+
+#: check_surface's problem codes as words for messages.
+PROBLEM_NAMES = {
+    "index_out_of_range": "vertex index out of range",
+    "non_finite_coordinates": "non-finite coordinates",
+    "degenerate_triangle": "degenerate triangle",
+    "duplicate_triangle": "duplicate triangle",
+    "open_surface": "open surface (boundary edges)",
+    "non_manifold_edge": "non-manifold edge",
+    "inconsistent_orientation": "inconsistently oriented triangles",
+    "non_manifold_vertex": "non-manifold vertex",
+    "empty": "no triangles",
+}
 
 
 def validate_surface(raw: RawSurface, source: str) -> RawSurface:
@@ -314,13 +328,14 @@ def validate_surface(raw: RawSurface, source: str) -> RawSurface:
     too_large = np.iinfo(np.int32).max
     if cells.size and (cells.max() > too_large or cells.min() < -too_large):
         bad = int(np.flatnonzero(np.any((cells > too_large) | (cells < -too_large), axis=1))[0])
-        raise SurfaceError(f"{source}: cell {bad} has vertex index {cells[bad].tolist()} out "
-                           f"of range [0, {len(raw.x) - 1}]")
+        raise SurfaceError(f"{source}: vertex index out of range: cell {bad} = "
+                           f"{cells[bad].tolist()}, allowed [0, {len(raw.x) - 1}]")
     x = np.ascontiguousarray(raw.x, dtype=np.float64)
     cells = np.ascontiguousarray(cells, dtype=np.int32)
     check = geometry.check_surface(x, cells)
     if not check.ok:
-        raise SurfaceError(f"{source}: {check.message}")
+        name = PROBLEM_NAMES.get(check.problem, check.problem)
+        raise SurfaceError(f"{source}: {name}: {check.message}")
     normals = raw.normals
     if check.n_unreferenced_vertices:
         used = np.zeros(len(x), dtype=bool)

@@ -1,8 +1,10 @@
 """Benchmark: cost of one time step of a scene, split into geometry, assembly, solve.
 
 Runs `--steps` steps of the scene (after `--warmup` steps that are not timed: JIT,
-first factorisation), and prints one JSON object with median per-step times in ms,
-the problem size, the solver method and the machine.
+first factorisation), and prints one JSON object with median per-step times in ms
+(geometry, assembly, solve, total), the cost of one output step (measures and the
+gathered checkpoint, paid every `output.every` steps), the problem size, the solver
+method and the machine.
 
     .venv/bin/python bench/step_cost.py demos/perturbed_sphere.toml [--set solver.method=direct]
     mpirun -n 2 .venv/bin/python bench/step_cost.py demos/perturbed_sphere.toml
@@ -48,6 +50,18 @@ def main():
         for key in ("geometry", "assembly", "solve"):
             samples[key].append(getattr(simulation.times, key) - before[key])
         iterations.append(simulation.last_stats.iterations)
+    # Output cost per output step: the measures (forms, vertex normals, recovered
+    # divergence) and the gathered checkpoint arrays, without the file system.
+    from fluidsurf.solver.surface_report import gather_vertex_data
+
+    output_samples = []
+    for _ in range(5):
+        comm.Barrier()
+        start = time.perf_counter()
+        simulation.measures()
+        gather_vertex_data(simulation.surface, {"nu": simulation.normals})
+        comm.Barrier()
+        output_samples.append(time.perf_counter() - start)
     if comm.rank == 0:
         report = simulation.geometry.report()
         print(json.dumps({
@@ -57,6 +71,7 @@ def main():
             "solver": scene.solver.method, "steps_timed": args.steps,
             "median_ms": {k: round(1e3 * float(np.median(v)), 2) for k, v in samples.items()},
             "mean_total_ms": round(1e3 * float(np.mean(samples["total"])), 2),
+            "output_step_ms": round(1e3 * float(np.median(output_samples)), 2),
             "factorizations_in_timed_steps": simulation.solver.total.factorizations - factorizations,
             "median_ksp_iterations": float(np.median(iterations)),
             "cpu": cpu_name(), "machine": platform.machine(),

@@ -45,6 +45,7 @@ class Model:
     omega_t: float = 1e5
     omega_a: float = 1e3
     surface: str = "evolving"   # evolving | fixed (V = 0, no geometry update, unknowns v*, p)
+    flow: str = "navier-stokes"  # navier-stokes | stokes (no inertial terms)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,6 +158,7 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("model", "omega_t"): (lambda v: v >= 0, "omega_t >= 0"),
     ("model", "omega_a"): (lambda v: v >= 0, "omega_a >= 0"),
     ("model", "surface"): (lambda v: v in ("evolving", "fixed"), "evolving | fixed"),
+    ("model", "flow"): (lambda v: v in ("navier-stokes", "stokes"), "navier-stokes | stokes"),
     ("numerics", "preset"): (lambda v: v in PRESETS, "converged | paper"),
     ("numerics", "D"): (lambda v: v >= 0, "D >= 0"),
     ("numerics", "bending"): (lambda v: v in ("implicit", "explicit"), "implicit | explicit"),

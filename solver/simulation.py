@@ -116,6 +116,7 @@ class Simulation:
             area_constraint=self.numerics["area_constraint"],
             area_penalty=self.numerics["area_penalty"],
             area_correction=self.numerics["area_correction"], inertia=self.numerics["inertia"],
+            flow=scene.model.flow,
             quadrature_degree=self.numerics["quadrature_degree"])
 
         # State at t = 0.

@@ -220,3 +220,36 @@ def test_one_and_two_ranks_agree(tmp_path):
                     "L_x", "L_y", "L_z", "normal_drift_deg"):
             a, b = float(one[key]), float(two[key])
             assert b == pytest.approx(a, rel=1e-7, abs=1e-10), (one["step"], key, a, b)
+
+
+# -- decay of divergence-free modes on a fixed sphere ---------------------------------
+
+# nu x grad_S Y_l on the unit sphere for the harmonic polynomials Y_2 = x y, Y_3 = x y z.
+ROTATED_HARMONICS = {
+    1: ("-z", "0", "x"),
+    2: ("-x*z", "y*z", "x*x - y*y"),
+    3: ("x*y*y - x*z*z", "y*z*z - x*x*y", "x*x*z - y*y*z"),
+}
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_rotated_harmonic_decays_at_the_stokes_rate(degree):
+    """Fixed unit sphere, Stokes: v = nu x grad_S Y_l decays like exp(-(l(l+1) - 2) t/Re)
+    in amplitude (l = 1, the Killing field, does not decay)."""
+    tau, t_end, Re = 2e-3, 0.1, 1.0
+    scene = {"surface": {"kind": "sphere", "h": 0.1},
+             "initial": {"velocity": "formula", "formula": list(ROTATED_HARMONICS[degree])},
+             "model": {"surface": "fixed", "flow": "stokes", "Re": Re},
+             "time": {"tau": tau}}
+    rows = simulate(scene, t_end=t_end, every=5)
+    amplitude = np.sqrt(rows["E_T"] / rows["E_T"][0])
+    rate = -np.polyfit(rows["t"], np.log(amplitude), 1)[0]
+    expected = (degree * (degree + 1) - 2) / Re
+    # Backward Euler alone would observe log(1 + expected tau) / tau (0.4 % and 1 % low
+    # for l = 2, 3); the P1 viscous operator adds about 2-3 % (measured: 4.09, 10.19).
+    print("degree", degree, "rate", rate, "expected", expected,
+          "backward Euler", np.log1p(expected * tau) / tau)
+    if degree == 1:
+        assert rate < 0.02
+    else:
+        assert rate == pytest.approx(expected, rel=0.03)

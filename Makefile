@@ -29,7 +29,7 @@ PYTEST_ARGS ?=
 .PHONY: demo test deps install cpp-test pytest bench clean
 
 demo: install
-	$(VENV)/bin/fluidsurf run demos/perturbed_sphere.toml --out runs/demo --set surface.h=0.08 \
+	$(VENV)/bin/fluidsurf run demos/perturbed_sphere.toml --out runs/demo --overwrite --set surface.h=0.08 \
 		--set time.t_end=1.0 --set output.every=10
 
 test: install cpp-test pytest

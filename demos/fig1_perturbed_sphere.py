@@ -27,7 +27,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 def main():
     args = demo_parser(__doc__).parse_args()
     scene, out = demo_scene(args, HERE / "perturbed_sphere.toml", "fig1")
-    rows = run_scene(scene, str(out), MPI.COMM_WORLD)
+    rows = run_scene(scene, str(out), MPI.COMM_WORLD, overwrite=True)
     if MPI.COMM_WORLD.rank != 0:
         return
 

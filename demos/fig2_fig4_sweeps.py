@@ -43,7 +43,7 @@ def main():
                                     quick_t_end=0.2,
                                     extra=quiet + [fixed, f"model.{name}={value}"])
             rows = run_scene(scene, str(out / f"{name}_{value:g}"), MPI.COMM_WORLD,
-                             progress=False)
+                             progress=False, overwrite=True)
             t = np.array([row["t"] for row in rows])
             sigma = np.array([row["sigma_S"] for row in rows])
             sweeps[name].append((value, t, sigma))

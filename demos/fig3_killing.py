@@ -40,7 +40,8 @@ def main():
                 x, cells, _ = gathered
                 contours.append((simulation.t, slice_segments(x, cells, axis=2)))
 
-    rows = run_scene(scene, str(out), MPI.COMM_WORLD, on_output=record_slice)
+    rows = run_scene(scene, str(out), MPI.COMM_WORLD, on_output=record_slice,
+                     overwrite=True)
     if MPI.COMM_WORLD.rank != 0:
         return
 

@@ -14,7 +14,7 @@ import time
 
 from mpi4py import MPI
 
-from fluidsurf.solver.run_output import RunOutput
+from fluidsurf.solver.run_output import RunOutput, check_output_folder
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.simulation import Simulation, SimulationFailure
 
@@ -29,12 +29,14 @@ def _progress_line(row: dict, per_step: float, remaining_steps: int, area0: floa
 
 def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
               progress: bool = True, command: list[str] | None = None,
-              on_output=None) -> list[dict]:
+              on_output=None, overwrite: bool = False) -> list[dict]:
     """Run `scene` to t_end writing into out_dir; returns the measure rows.
 
     on_output(simulation, row), if given, is called (collectively) at every output step,
-    e.g. by a demo that records slices of the surface.
+    e.g. by a demo that records slices of the surface. An out_dir that already holds a
+    run is refused (before any work) unless overwrite is set.
     """
+    check_output_folder(out_dir, overwrite)
     start = time.perf_counter()
     simulation = Simulation(scene, comm)
     output = RunOutput(out_dir, simulation, command)

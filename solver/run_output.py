@@ -83,6 +83,18 @@ def scene_to_toml(data: dict) -> str:
     return "\n".join(lines)
 
 
+def check_output_folder(directory: str, overwrite: bool) -> None:
+    """Refuse to write over an earlier run's output unless told to (nothing is lost)."""
+    from fluidsurf.solver.errors import InputError
+
+    folder = pathlib.Path(directory)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"--out {directory}: exists and is not a folder")
+    if not overwrite and (folder / "measures.csv").exists():
+        raise InputError(f"--out {directory}: already holds a run (measures.csv); choose "
+                         "another folder or pass --overwrite")
+
+
 class RunOutput:
     """The output folder of one run; every method is collective, rank 0 writes files."""
 
@@ -101,7 +113,6 @@ class RunOutput:
         self._pvd = None
         if self.rank0:
             self._csv_file = open(self.directory / "measures.csv", "w", newline="")
-            self._csv = None
         self.write_scene()
         self.write_provenance("running", wall_s=0.0)
 

@@ -253,3 +253,18 @@ def test_rotated_harmonic_decays_at_the_stokes_rate(degree):
         assert rate < 0.02
     else:
         assert rate == pytest.approx(expected, rel=0.03)
+
+
+def test_a_run_does_not_overwrite_an_earlier_one(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[surface]\nkind = "sphere"\nh = 0.25\n[time]\ntau = 0.01\nt_end = 0.01\n'
+                     '[output]\nplots = false\n')
+    out = tmp_path / "run"
+    first = run_command([FLUIDSURF, "run", str(scene), "--out", str(out), "--quiet"], timeout=300)
+    assert first.returncode == 0, first.stderr
+    second = run_command([FLUIDSURF, "run", str(scene), "--out", str(out), "--quiet"],
+                         timeout=300)
+    assert second.returncode == 2 and "already holds a run" in second.stderr
+    third = run_command([FLUIDSURF, "run", str(scene), "--out", str(out), "--quiet",
+                         "--overwrite"], timeout=300)
+    assert third.returncode == 0, third.stderr

@@ -2,9 +2,9 @@
 
 sigma_S = int (H - H_S)^2 against t for Re in {0.1, 0.5, 1, 2, 3} (Be = 2) and Be in
 {0.25, 0.33, 0.5, 1} (Re = 1), and the power spectrum of sigma_S / <sigma_S>, for the
-perturbed sphere (Fig. 2) or the Killing field (Fig. 4). The paper's "no flow"
-comparison (pure Helfrich flow, Fig. 2 dashed) needs the reduced models of issue 4 and
-is not drawn yet.
+perturbed sphere (Fig. 2) or the Killing field (Fig. 4). Fig. 2 also shows "no flow"
+(dashed): the normal equation alone, v = p = 0, damped Helfrich flow with the area
+penalty ([model] flow = "none").
 
     .venv/bin/python demos/fig2_fig4_sweeps.py --benchmark perturbed|killing [--quick]
         [--preset converged|paper] [--out DIR] [--t-end T]
@@ -50,6 +50,13 @@ def main():
             if MPI.COMM_WORLD.rank == 0:
                 print(f"fig{figure_number}: {name} = {value:g}: sigma_S {sigma[0]:.4g} -> "
                       f"{sigma[-1]:.4g} at t = {t[-1]:.3g}", flush=True)
+    no_flow = None
+    if args.benchmark == "perturbed":
+        scene, out = demo_scene(args, scene_file, f"fig{figure_number}", quick=quick,
+                                quick_t_end=0.2, extra=quiet + ['model.flow="none"'])
+        rows = run_scene(scene, str(out / "no_flow"), MPI.COMM_WORLD, progress=False,
+                         overwrite=True)
+        no_flow = (np.array([row["t"] for row in rows]), np.array([row["sigma_S"] for row in rows]))
     if MPI.COMM_WORLD.rank != 0:
         return
 
@@ -61,6 +68,9 @@ def main():
             frequencies, power = power_spectrum(t, sigma)
             if len(frequencies):
                 axes[row, 1].loglog(frequencies, power, label=f"{name} = {value:g}")
+        if no_flow is not None:
+            axes[row, 0].semilogy(no_flow[0], np.maximum(no_flow[1], 1e-16), "k--",
+                                  label="no flow")
         axes[row, 0].set_xlabel("t"), axes[row, 0].set_ylabel(r"$\sigma_S$")
         axes[row, 0].legend()
         axes[row, 1].set_xlabel("frequency"), axes[row, 1].set_ylabel("power")

@@ -2,7 +2,11 @@
 
     E_T = 1/2 (v, v),   E_N = 1/2 (V, V),   sigma_S = (H - H_S)^2 integrated,
     e_cellwise = || div_h v - V H ||_L2 (returned squared; the solver takes the root),
-    L = int X x (v + V nu) dS (one form per component).
+    L = int X x (v + V nu) dS (one form per component),
+    E_helfrich = 1/(2 Be) int H^2 dS: the potential of the normal force
+        (1/Be)(-Lap H - H^3/2 + 2 H K) of the normal equation (d/dt int H^2 =
+        -2 int V (-Lap H - H^3/2 + 2 H K) under normal motion), so that without flow
+        E_N + E_helfrich (+ the area penalty's potential) can only decrease.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from fluidsurf.forms.common import surface_divergence
 
 
 def measure_forms(mesh, normal_velocity, tangential_velocity, normal, mean_curvature,
-                  sphere_curvature, dx) -> dict:
+                  sphere_curvature, Be, dx) -> dict:
     """{name: scalar form} of the measured functionals."""
     V, v, nu, H = normal_velocity, tangential_velocity, normal, mean_curvature
     X = ufl.SpatialCoordinate(mesh)
@@ -37,6 +41,7 @@ def measure_forms(mesh, normal_velocity, tangential_velocity, normal, mean_curva
         "div_error_cellwise_squared": divergence_error**2 * dx,
         "div_error_extended_squared": extended_divergence_error**2 * dx,
         "area": ufl.as_ufl(1.0) * dx,
+        "E_helfrich": 0.5 / Be * H**2 * dx,
     }
     for i, axis in enumerate("xyz"):
         forms[f"L_{axis}"] = momentum[i] * dx

@@ -45,7 +45,7 @@ class Model:
     omega_t: float = 1e5
     omega_a: float = 1e3
     surface: str = "evolving"   # evolving | fixed (V = 0, no geometry update, unknowns v*, p)
-    flow: str = "navier-stokes"  # navier-stokes | stokes (no inertial terms)
+    flow: str = "navier-stokes"  # navier-stokes | stokes | none (v = p = 0: damped Helfrich flow)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,8 +129,15 @@ class Scene:
     source: str = "<scene>"
 
     def resolved_numerics(self) -> dict:
-        """The preset with the explicitly set choices applied on top."""
+        """The preset with the explicitly set choices applied on top.
+
+        With flow = "none" there is no pressure to carry the area constraint, so the
+        area penalty is on (the paper's "no flow" comparison: damped Helfrich flow with
+        the area penalty) unless the scene turns it off explicitly.
+        """
         choices = dict(PRESETS[self.numerics.preset])
+        if self.model.flow == "none":
+            choices["area_penalty"] = True
         for key, value in dataclasses.asdict(self.numerics).items():
             if key != "preset" and value is not None:
                 choices[key] = value
@@ -158,7 +165,8 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("model", "omega_t"): (lambda v: v >= 0, "omega_t >= 0"),
     ("model", "omega_a"): (lambda v: v >= 0, "omega_a >= 0"),
     ("model", "surface"): (lambda v: v in ("evolving", "fixed"), "evolving | fixed"),
-    ("model", "flow"): (lambda v: v in ("navier-stokes", "stokes"), "navier-stokes | stokes"),
+    ("model", "flow"): (lambda v: v in ("navier-stokes", "stokes", "none"),
+                        "navier-stokes | stokes | none"),
     ("numerics", "preset"): (lambda v: v in PRESETS, "converged | paper"),
     ("numerics", "D"): (lambda v: v >= 0, "D >= 0"),
     ("numerics", "bending"): (lambda v: v in ("implicit", "explicit"), "implicit | explicit"),
@@ -272,6 +280,10 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
         if not path.is_absolute():
             data["surface"]["path"] = str((pathlib.Path(source).parent / path).resolve())
     sections = {name: _section(source, name, data.get(name, {})) for name in SECTIONS}
+    model = sections["model"]
+    if model.surface == "fixed" and model.flow == "none":
+        raise InputError(f"{source}: [model] surface = \"fixed\" with flow = \"none\" leaves "
+                         "nothing to solve (no V, no v)")
     return Scene(**sections, source=source)
 
 

@@ -139,7 +139,7 @@ class Simulation:
         """The unknowns this scene needs, in block order."""
         if self.scene.model.surface == "fixed":
             return ["v", "p"]
-        fields = ["V", "v", "p"]
+        fields = ["V"] if self.scene.model.flow == "none" else ["V", "v", "p"]
         if self.choices.bending == "implicit":
             fields.append("H")
         return fields
@@ -184,7 +184,7 @@ class Simulation:
                                        solver.refactor_iterations, solver.petsc_options)
         self.measure_forms = {name: fem.form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
-            self.sphere_curvature, dx).items()}
+            self.sphere_curvature, self.parameters.Be, dx).items()}
 
     def _assemble(self):
         self.A.zeroEntries()
@@ -260,11 +260,12 @@ class Simulation:
         self._split_solution()
         if "V" not in self.fields:
             self.V.x.array[:] = 0.0
-        # Step 5: v^m = v* - tau grad_S p^m, recovered at the vertices.
         n = self.geometry.n_local
-        pressure_gradient = self.geometry.recover_gradient(self.p.x.array[:n])
-        self.v.x.array[: 3 * n] = (self.v_star.x.array[: 3 * n].reshape(-1, 3)
-                                   - tau * pressure_gradient).ravel()
+        if "p" in self.fields:
+            # Step 5: v^m = v* - tau grad_S p^m, recovered at the vertices.
+            pressure_gradient = self.geometry.recover_gradient(self.p.x.array[:n])
+            self.v.x.array[: 3 * n] = (self.v_star.x.array[: 3 * n].reshape(-1, 3)
+                                       - tau * pressure_gradient).ravel()
         if not (np.all(np.isfinite(self.V.x.array)) and np.all(np.isfinite(self.v.x.array))):
             raise SimulationFailure(f"step {step_number} (t = {t_next:.6g}): non-finite velocity")
         self.V_old.x.array[:] = self.V.x.array
@@ -311,4 +312,7 @@ class Simulation:
             "factorizations": self.solver.total.factorizations,
             "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),
             "div_error_extended": math.sqrt(max(values["div_error_extended_squared"], 0.0)),
+            "E_helfrich": values["E_helfrich"],
+            "E_area_penalty": 0.5 * self.scene.model.omega_a / self.parameters.A0.value**2
+            * (report.area - self.parameters.A0.value) ** 2,
         }

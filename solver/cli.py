@@ -103,6 +103,8 @@ def _run_parser(subparsers) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     parser.add_argument("--overwrite", action="store_true",
                         help="write into an output folder that already holds a run")
+    parser.add_argument("--restart", metavar="STATE.npz",
+                        help="continue from the state.npz of an earlier run of this scene")
     parser.set_defaults(handler=_run_run)
 
 
@@ -119,7 +121,7 @@ def _run_run(args) -> int:
     out = args.out or str(pathlib.Path("runs") / pathlib.Path(args.scene).stem)
     try:
         run_scene(scene, out, MPI.COMM_WORLD, progress=not args.quiet,
-                  command=sys.argv, overwrite=args.overwrite)
+                  command=sys.argv, overwrite=args.overwrite, restart=args.restart)
     except SimulationFailure as error:
         if MPI.COMM_WORLD.rank == 0:
             print(f"fluidsurf: run failed: {error}; output so far and the last good state "

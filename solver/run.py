@@ -29,16 +29,20 @@ def _progress_line(row: dict, per_step: float, remaining_steps: int, area0: floa
 
 def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
               progress: bool = True, command: list[str] | None = None,
-              on_output=None, overwrite: bool = False) -> list[dict]:
+              on_output=None, overwrite: bool = False,
+              restart: str | None = None) -> list[dict]:
     """Run `scene` to t_end writing into out_dir; returns the measure rows.
 
     on_output(simulation, row), if given, is called (collectively) at every output step,
     e.g. by a demo that records slices of the surface. An out_dir that already holds a
-    run is refused (before any work) unless overwrite is set.
+    run is refused (before any work) unless overwrite is set. restart: a state.npz of an
+    earlier run of the same scene to continue from (to the same t_end).
     """
     check_output_folder(out_dir, overwrite)
     start = time.perf_counter()
     simulation = Simulation(scene, comm)
+    if restart:
+        simulation.restore(restart)
     output = RunOutput(out_dir, simulation, command)
     settings = scene.output
     pvd_every = settings.pvd_every or settings.every
@@ -65,13 +69,13 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
               f"({', '.join(simulation.fields)}), {n_steps} steps of tau = {scene.time.tau:g}, "
               f"preset {simulation.numerics['preset']}, {comm.size} rank(s)", flush=True)
     row = record()
-    loop_start = time.perf_counter()
+    loop_start, first_step = time.perf_counter(), simulation.step_index
     try:
-        for _ in range(n_steps):
+        while simulation.step_index < n_steps:
             simulation.step()
             if simulation.step_index % settings.every == 0 or simulation.step_index == n_steps:
                 row = record()
-                per_step = (time.perf_counter() - loop_start) / simulation.step_index
+                per_step = (time.perf_counter() - loop_start) / (simulation.step_index - first_step)
                 if talk:
                     print(_progress_line(row, per_step, n_steps - simulation.step_index, area0),
                           flush=True)
@@ -87,7 +91,7 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
     output.close("done", time.perf_counter() - start)
     if talk:
         times = simulation.times
-        steps = max(simulation.step_index, 1)
+        steps = max(simulation.step_index - first_step, 1)
         print(f"fluidsurf: done in {time.perf_counter() - start:.1f} s; per step: geometry "
               f"{1e3 * times.geometry / steps:.1f} ms, assembly {1e3 * times.assembly / steps:.1f} "
               f"ms, solve {1e3 * times.solve / steps:.1f} ms; output total {times.output:.1f} s; "

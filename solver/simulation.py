@@ -133,6 +133,39 @@ class Simulation:
         self.times = StepTimes()
         self.last_stats = None
 
+    def restore(self, path: str) -> None:
+        """Continue from a state.npz that a run of the same scene wrote (its last good state).
+
+        The mesh is rebuilt from the scene as before; positions, normals, V, v, p, t, the
+        step count and A0 are taken from the file, matched through the input numbering.
+        """
+        from fluidsurf.solver.errors import InputError
+
+        try:
+            state = np.load(path)
+            arrays = {key: state[key] for key in ("x", "nu", "V", "v", "p", "t", "step")}
+            # A0 is the scene's initial area, which rebuilding the mesh reproduces; files
+            # written before it was stored fall back to that.
+            arrays["A0"] = state["A0"] if "A0" in state else self.parameters.A0.value
+        except (OSError, KeyError, ValueError) as error:
+            raise InputError(f"--restart {path}: not a fluidsurf state file ({error})") from None
+        report = self.geometry.report()
+        if len(arrays["x"]) != report.vertices:
+            raise InputError(f"--restart {path}: {len(arrays['x'])} vertices, but the scene's "
+                             f"surface has {report.vertices}; was it written by this scene?")
+        index = self.geometry.input_indices()
+        self.geometry.set_coordinates(arrays["x"][index])
+        self.normals[:] = arrays["nu"][index]
+        n = self.geometry.n_local
+        self.V.x.array[:n] = arrays["V"][index]
+        self.v.x.array[: 3 * n] = arrays["v"][index].ravel()
+        self.p.x.array[:n] = arrays["p"][index]
+        self.V_old.x.array[:] = self.V.x.array
+        self.v_old.x.array[:] = self.v.x.array
+        self.t, self.step_index = float(arrays["t"]), int(arrays["step"])
+        self.parameters.A0.value = float(arrays["A0"])
+        self._update_geometry_coefficients()
+
     # -- forms and the block system ------------------------------------------------
 
     def active_fields(self) -> list[str]:

@@ -99,6 +99,19 @@ class VertexGeometry:
         self._x_copy[:] = self.mesh.geometry.x[self.node_of_dof]
         return self._x_copy
 
+    def input_indices(self) -> np.ndarray:
+        """For each local dof, the index of its vertex in the arrays the mesh was built from."""
+        input_index = np.asarray(self.mesh.geometry.input_global_indices, dtype=np.int64)
+        return input_index[self.node_of_dof]
+
+    def set_coordinates(self, x: np.ndarray) -> None:
+        """Move the vertices to x (n_local, 3, dof order) and refresh the masses."""
+        if self.dofs_are_nodes:
+            self.mesh.geometry.x[:] = x
+        else:
+            self.mesh.geometry.x[self.node_of_dof] = x
+        self.refresh()
+
     def refresh(self) -> None:
         """Recompute the lumped vertex masses after the mesh moved."""
         self.mass[:] = self._vertex_sum(

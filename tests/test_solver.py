@@ -288,3 +288,30 @@ def test_no_flow_is_damped_helfrich_flow_with_decreasing_energy():
     # Without the pressure multiplier only the penalty (omega_a = 1e3) holds the area:
     # measured up to 3.9 % off by t = 0.3, back to 0.3 % at t = 1.
     assert np.max(np.abs(rows["area"] / rows["area"][0] - 1)) < 0.05
+
+
+def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.25\n[time]\ntau = 0.01\n'
+                     't_end = 0.06\n[output]\nevery = 3\nplots = false\n')
+    straight, first, second = tmp_path / "straight", tmp_path / "first", tmp_path / "second"
+    assert run_command([FLUIDSURF, "run", str(scene), "--out", str(straight), "--quiet"],
+                       timeout=300).returncode == 0
+    assert run_command([FLUIDSURF, "run", str(scene), "--out", str(first), "--quiet",
+                        "--set", "time.t_end=0.03"], timeout=300).returncode == 0
+    resumed = run_command([FLUIDSURF, "run", str(scene), "--out", str(second), "--quiet",
+                           "--restart", str(first / "state.npz")], timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+
+    def last_row(folder):
+        with open(folder / "measures.csv") as file:
+            return list(csv.DictReader(file))[-1]
+
+    a, b = last_row(straight), last_row(second)
+    assert a["step"] == b["step"] == "6"
+    for key in ("E_T", "E_N", "sigma_S", "area", "volume", "L_y"):
+        assert float(b[key]) == pytest.approx(float(a[key]), rel=1e-9, abs=1e-14), key
+    wrong = run_command([FLUIDSURF, "run", str(scene), "--out", str(tmp_path / "x"), "--quiet",
+                         "--set", "surface.h=0.2", "--restart", str(first / "state.npz")],
+                        timeout=300)
+    assert wrong.returncode == 2 and "vertices" in wrong.stderr

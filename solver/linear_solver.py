@@ -14,6 +14,7 @@ Methods (scene [solver] method):
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 from petsc4py import PETSc
@@ -30,12 +31,21 @@ class SolveStats:
     reason: int = 0
 
 
+_solver_numbers = itertools.count()
+
+
 class MonolithicSolver:
-    """A KSP for the block matrix A, set up once and reused every step."""
+    """A KSP for the block matrix A, set up once and reused every step.
+
+    Scene PETSc options go into the global options database under a prefix of this
+    solver's own (MUMPS reads its mat_mumps_* options only at the first factorisation),
+    so they never leak into another solver of the same process.
+    """
 
     def __init__(self, A: PETSc.Mat, method: str = "lagged-lu", rtol: float = 1e-10,
                  refactor_iterations: int = 30, petsc_options: dict | None = None,
-                 prefix: str = "fluidsurf_"):
+                 prefix: str | None = None):
+        prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
         self.refactor_iterations = refactor_iterations

@@ -60,7 +60,9 @@ class Numerics:
         area_constraint: "discrete-divergence" | "curvature".
         area_penalty: include the omega_a penalty term.
         area_correction: the constraint restores the initial area each step.
-        normal: "evolved" (paper step 2) | "mesh" (angle-weighted normals of S^m).
+        normal: "evolved" (paper step 2) | "mesh" (angle-weighted normals of S^m) |
+            "mesh-fit" (quadric-fitted normals of S^m: tied to the mesh, and H, K from
+            them converge).
         inertia: "oseen" | "newton".
         quadrature_degree: of every integral.
     """
@@ -173,7 +175,8 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("numerics", "viscous"): (lambda v: v in ("covariant", "cartesian"), "covariant | cartesian"),
     ("numerics", "area_constraint"): (lambda v: v in ("discrete-divergence", "curvature"),
                                       "discrete-divergence | curvature"),
-    ("numerics", "normal"): (lambda v: v in ("evolved", "mesh"), "evolved | mesh"),
+    ("numerics", "normal"): (lambda v: v in ("evolved", "mesh", "mesh-fit"),
+                             "evolved | mesh | mesh-fit"),
     ("numerics", "inertia"): (lambda v: v in ("oseen", "newton"), "oseen | newton"),
     ("numerics", "quadrature_degree"): (lambda v: 1 <= v <= 10, "1 <= quadrature_degree <= 10"),
     ("time", "tau"): (lambda v: v > 0, "tau > 0"),

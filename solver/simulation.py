@@ -266,7 +266,8 @@ class Simulation:
             self.geometry.move_vertices(velocity, previous_normals, tau)
         else:
             self.geometry.move_vertices(velocity, self.normals, tau)
-            self.normals[:] = self.geometry.vertex_normals("angle")
+            self.normals[:] = (self.geometry.fitted_normals() if self.numerics["normal"] == "mesh-fit"
+                               else self.geometry.vertex_normals("angle"))
         self._update_geometry_coefficients()
 
     # -- one step -------------------------------------------------------------------

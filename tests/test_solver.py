@@ -315,3 +315,25 @@ def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path):
                          "--set", "surface.h=0.2", "--restart", str(first / "state.npz")],
                         timeout=300)
     assert wrong.returncode == 2 and "vertices" in wrong.stderr
+
+
+def test_a_scene_can_start_from_a_surface_file(tmp_path):
+    """kind = "file": a gmsh-made surface read back (path relative to the scene), with
+    mesh-fit normals, runs like a built-in one."""
+    mesh = tmp_path / "meshes" / "sphere.msh"
+    mesh.parent.mkdir()
+    made = run_command([FLUIDSURF, "surface", "ellipsoid", "--h", "0.25", "--out", str(mesh)],
+                       timeout=120)
+    assert made.returncode == 0, made.stderr
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[surface]\nkind = "file"\npath = "meshes/sphere.msh"\n[time]\ntau = 0.01\n'
+                     't_end = 0.03\n[output]\nevery = 1\nplots = false\n')
+    out = tmp_path / "run"
+    result = run_command([FLUIDSURF, "run", str(scene), "--out", str(out), "--quiet"],
+                         timeout=300)
+    assert result.returncode == 0, result.stderr
+    provenance = json.loads((out / "provenance.json").read_text())
+    assert provenance["mesh"]["normal_source"] == "mesh-fit"
+    with open(out / "measures.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 4 and float(rows[-1]["E_N"]) > 0

@@ -34,6 +34,51 @@ class SolveStats:
 _solver_numbers = itertools.count()
 
 
+class VertexInterleaving:
+    """The block system renumbered so that the unknowns of each vertex are adjacent.
+
+    dolfinx's block matrix numbers a rank's dofs field by field (all V, then all v*, ...).
+    MUMPS factorises the same matrix in vertex-interleaved order about 15 % faster
+    (at the paper's resolution, one core: 371 ms against 435 ms per factorisation,
+    the same fill-reducing ordering options); a single mixed space would interleave
+    too, but its cell-dense sparsity (every field coupled to every other) makes the
+    factorisation twice as expensive. The permutation only reorders each rank's owned
+    dofs, so it costs one copy of the matrix values a step and no communication.
+    """
+
+    def __init__(self, A: PETSc.Mat, block_sizes: list[int], n_owned: int):
+        width = sum(block_sizes)
+        new_of_old = []
+        slot = 0
+        for bs in block_sizes:
+            vertex, component = np.divmod(np.arange(bs * n_owned), bs)
+            new_of_old.append(width * vertex + slot + component)
+            slot += bs
+        # order[k]: the block system's local index of the k-th interleaved unknown.
+        self.order = np.argsort(np.concatenate(new_of_old)).astype(PETSc.IntType)
+        start = A.getOwnershipRange()[0]
+        self.rows = PETSc.IS().createGeneral(start + self.order, comm=A.getComm())
+        # PETSc 3.18's MPIAIJ submatrix is wrong for an unsorted permutation when the
+        # row and column IS are the same object, and with MAT_REUSE_MATRIX (products
+        # off by 20 % on 2 ranks; tests/test_solver.py compares 1 and 2 ranks): use an
+        # equal but separate column IS, and copy a fresh submatrix's values each step.
+        self.columns = self.rows.duplicate()
+        self.matrix = A.createSubMatrix(self.rows, self.columns)
+        self.rhs, self.solution = self.matrix.createVecs()
+
+    def update(self, A: PETSc.Mat, b: PETSc.Vec, x: PETSc.Vec) -> None:
+        """Copy the block matrix, right-hand side and guess into the interleaved ones."""
+        fresh = A.createSubMatrix(self.rows, self.columns)
+        fresh.copy(self.matrix, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        fresh.destroy()
+        self.rhs.array[:] = b.array_r[self.order]
+        self.solution.array[:] = x.array_r[self.order]
+
+    def solution_to(self, x: PETSc.Vec) -> None:
+        """Write the interleaved solution into the owned entries of the block vector."""
+        x.array[self.order] = self.solution.array_r
+
+
 class MonolithicSolver:
     """A KSP for the block matrix A, set up once and reused every step.
 

@@ -31,7 +31,7 @@ from fluidsurf.forms.measures import measure_forms
 from fluidsurf.forms.normal_velocity import normal_velocity_row
 from fluidsurf.forms.pressure import pressure_row
 from fluidsurf.forms.tangential_velocity import tangential_velocity_row
-from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure
+from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.surfaces import Surface, create_surface
 
@@ -213,7 +213,10 @@ class Simulation:
         self.b = create_vector_block(self.maps)
         self.x = create_vector_block(self.maps)  # ghosted, like b
         solver = self.scene.solver
-        self.solver = MonolithicSolver(self.A, solver.method, solver.rtol,
+        self._assemble()  # the interleaved copy takes the assembled nonzero pattern
+        self.interleaving = VertexInterleaving(
+            self.A, [bs for _, bs in self.maps], self.geometry.n_owned)
+        self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options)
         self.measure_forms = {name: fem.form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
@@ -287,10 +290,12 @@ class Simulation:
         if self.scene.solver.method != "direct":
             self._initial_guess()  # a direct solve ignores it
         step_number, t_next = self.step_index + 1, self.t + tau
+        self.interleaving.update(self.A, self.b, self.x)
         try:
-            self.last_stats = self.solver.solve(self.b, self.x)
+            self.last_stats = self.solver.solve(self.interleaving.rhs, self.interleaving.solution)
         except SolverFailure as error:
             raise SimulationFailure(f"step {step_number} (t = {t_next:.6g}): {error}") from None
+        self.interleaving.solution_to(self.x)
         self._split_solution()
         if "V" not in self.fields:
             self.V.x.array[:] = 0.0

@@ -36,3 +36,34 @@ def test_demo_quick_under_mpi(tmp_path):
         str(tmp_path)], timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
     assert (tmp_path / "fig1_energies.png").exists()
+
+
+def test_quick_convergence_study_has_second_order_in_h(tmp_path):
+    """demos/convergence.py --quick: e on the Killing benchmark, h^2/tau fixed, three
+    levels; the paper reports nearly second order in h. Also exercises the
+    work-precision mode (every solver method, both presets) and its outputs."""
+    import csv
+
+    result = run_command([sys.executable, str(ROOT / "demos" / "convergence.py"), "--quick",
+                          "--benchmark", "killing", "--work-precision", "--out", str(tmp_path)],
+                         timeout=900)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    with open(tmp_path / "convergence_killing.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 3
+    errors = [float(row["e"]) for row in rows]
+    orders = [float(row["EOC_h"]) for row in rows[1:]]
+    print("e", errors, "EOC_h", orders)
+    assert errors[0] > errors[1] > errors[2]
+    assert min(orders) >= 1.5
+    with open(tmp_path / "work_precision_killing.csv") as file:
+        points = list(csv.DictReader(file))
+    assert {(p["preset"], p["solver"]) for p in points} == {
+        (preset, solver) for preset in ("converged", "paper") for solver in ("direct", "lagged-lu")}
+    # lagged-lu solves to rtol 1e-10: its e equals the direct solve's at each level.
+    by_level = {}
+    for point in points:
+        by_level.setdefault((point["preset"], point["h"]), {})[point["solver"]] = float(point["error"])
+    for errors_of_level in by_level.values():
+        assert errors_of_level["lagged-lu"] == pytest.approx(errors_of_level["direct"], rel=1e-6)
+    assert (tmp_path / "work_precision_killing.png").exists()

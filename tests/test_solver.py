@@ -144,20 +144,6 @@ def test_killing_benchmark_flattens_and_keeps_angular_momentum():
     assert drifts[0] > drifts[1] > drifts[2]
 
 
-def test_divergence_error_falls_at_second_order_in_h():
-    """e = ||div_S v - V H|| at t = 0.25 on the Killing benchmark, h^2/tau fixed."""
-    sizes, errors, cellwise = [0.2, 0.14, 0.1], [], []
-    for h in sizes:
-        tau = 0.25 / round(0.25 / (0.447 * h**2))
-        rows = simulate(killing_scene(h, tau), t_end=0.25, every=1)
-        errors.append(rows["div_error"][-1])
-        cellwise.append(rows["div_error_cellwise"][-1])
-    orders = observed_orders(sizes, errors)
-    print("e", errors, "orders", orders, "e_cellwise", cellwise,
-          observed_orders(sizes, cellwise))
-    assert np.all(orders >= 1.5)
-
-
 # -- failures keep the output ---------------------------------------------------------
 
 

@@ -1,0 +1,213 @@
+"""Convergence and work-precision: error against (h, tau) and against wall time.
+
+Killing benchmark: e = ||div_S v - V H|| at t_end on the paper's levels (h^2/tau fixed,
+Sec. 4.3), with EOC_h = log(e_i/e_(i+1)) / log(h_i/h_(i+1)) and EOC_tau likewise.
+Perturbed sphere: E_N, E_T at fixed times through the first peak and sigma_S at fixed
+times, each against the finest level run (the paper's Fig. 1 quantities).
+
+    .venv/bin/python demos/convergence.py [--quick] [--levels N] [--t-end T]
+        [--benchmark killing|perturbed|both] [--preset converged|paper]
+        [--work-precision] [--out DIR]
+
+--levels N takes the N coarsest of LEVELS (the paper's four from the third on).
+--work-precision also runs each level with every solver method and both presets and
+plots error against wall time (log-log), one line per (preset, solver); the error is
+measured against the finest converged/direct run. Output: convergence_<benchmark>.csv,
+a Markdown table (.md) and PNGs in DIR (default runs/convergence[_quick]).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import pathlib
+
+import numpy as np
+from mpi4py import MPI
+
+from fluidsurf.solver.figures import columns, demo_parser, pyplot
+from fluidsurf.solver.run import run_scene
+from fluidsurf.solver.scene import load_scene
+
+HERE = pathlib.Path(__file__).resolve().parent
+SCENES = {"killing": HERE / "killing.toml", "perturbed": HERE / "perturbed_sphere.toml"}
+#: (h, tau): one coarser level, then the paper's four (Sec. 4.3), h^2/tau = 0.447.
+LEVELS = [(1.3e-1, 3.78e-2), (7.80e-2, 1.36e-2), (4.68e-2, 4.90e-3), (3.34e-2, 2.50e-3),
+          (2.13e-2, 1.01e-3)]
+#: CI-sized levels, h^2/tau = 2.24 fixed (smaller steps than the paper's ratio, so
+#: that t_end = 0.25 takes more than a handful of steps on the coarse meshes).
+QUICK_LEVELS = [(0.2, 0.0179), (0.14, 0.00877), (0.1, 0.00447)]
+#: Sample times of the perturbed-sphere transient (first peak of E_N near t = 0.3).
+SAMPLE_TIMES = (0.1, 0.2, 0.3, 0.5, 1.0)
+SOLVERS = ("direct", "lagged-lu")
+PRESETS = ("converged", "paper")
+
+
+def level_tau(h: float, tau: float, t_end: float) -> float:
+    """tau rounded so that t_end is a whole number of steps (at least 4)."""
+    steps = max(4, round(t_end / tau))
+    return t_end / steps
+
+
+def run_level(benchmark: str, h: float, tau: float, t_end: float, preset: str, solver: str,
+              out: pathlib.Path) -> dict:
+    overrides = [f"surface.h={h}", f"time.tau={tau}", f"time.t_end={t_end}",
+                 f'numerics.preset="{preset}"', f'solver.method="{solver}"',
+                 "output.every=1", "output.plots=false", "output.checkpoint=false",
+                 "output.pvd_every=100000000"]
+    scene = load_scene(str(SCENES[benchmark]), overrides)
+    rows = run_scene(scene, str(out), MPI.COMM_WORLD, progress=False, overwrite=True)
+    provenance = None
+    if MPI.COMM_WORLD.rank == 0:
+        provenance = json.loads((out / "provenance.json").read_text())
+    provenance = MPI.COMM_WORLD.bcast(provenance)
+    data = columns(rows)
+    # Cost of the time loop (geometry, assembly, solve, output), without the set-up
+    # (mesh, JIT compilation) that a longer run amortises.
+    loop_s = sum(provenance["time_split_s"].values())
+    return {"h": h, "tau": tau, "preset": preset, "solver": solver, "data": data,
+            "wall_s": loop_s, "steps": int(data["step"][-1]),
+            "vertices": provenance["mesh"]["vertices"], "unknowns": provenance["unknowns"]}
+
+
+def transient_error(run: dict, reference: dict) -> dict:
+    """Relative errors of E_N, E_T (max over the sample times, scaled by the reference's
+    peak) and of sigma_S (max relative error over the sample times)."""
+    errors = {}
+    times = [t for t in SAMPLE_TIMES if t <= reference["data"]["t"][-1] + 1e-12]
+    for key in ("E_N", "E_T"):
+        ours = np.interp(times, run["data"]["t"], run["data"][key])
+        ref = np.interp(times, reference["data"]["t"], reference["data"][key])
+        errors[key] = float(np.max(np.abs(ours - ref)) / np.max(np.abs(reference["data"][key])))
+    ours = np.interp(times, run["data"]["t"], run["data"]["sigma_S"])
+    ref = np.interp(times, reference["data"]["t"], reference["data"]["sigma_S"])
+    errors["sigma_S"] = float(np.max(np.abs(ours - ref) / np.abs(ref)))
+    return errors
+
+
+def orders(sizes, errors) -> list[float]:
+    return [math.log(errors[i] / errors[i + 1]) / math.log(sizes[i] / sizes[i + 1])
+            if errors[i] > 0 and errors[i + 1] > 0 else float("nan")
+            for i in range(len(errors) - 1)]
+
+
+def table(benchmark: str, runs: list[dict], reference: dict | None) -> list[dict]:
+    """One row per run of the main (preset, solver): sizes, errors, EOCs, cost."""
+    rows = []
+    for run in runs:
+        row = {"h": run["h"], "tau": run["tau"], "vertices": run["vertices"],
+               "unknowns": run["unknowns"],
+               "steps": run["steps"],
+               "loop_s": run["wall_s"], "ms_per_step": 1e3 * run["wall_s"] / max(run["steps"], 1)}
+        if benchmark == "killing":
+            row["e"] = float(run["data"]["div_error"][-1])
+            row["L_drift"] = float(abs(np.linalg.norm(
+                [run["data"][k][-1] for k in ("L_x", "L_y", "L_z")])
+                / np.linalg.norm([run["data"][k][0] for k in ("L_x", "L_y", "L_z")]) - 1))
+        elif run is not reference:
+            row.update({f"err_{k}": v for k, v in transient_error(run, reference).items()})
+        rows.append(row)
+    error_key = "e" if benchmark == "killing" else "err_E_N"
+    valid = [r for r in rows if error_key in r]
+    for name, size in (("EOC_h", "h"), ("EOC_tau", "tau")):
+        eoc = orders([r[size] for r in valid], [r[error_key] for r in valid])
+        for row, value in zip(valid[1:], eoc):
+            row[name] = value
+    return rows
+
+
+def write_table(rows: list[dict], path: pathlib.Path, title: str) -> None:
+    keys = list(dict.fromkeys(k for row in rows for k in row))
+    with open(path.with_suffix(".csv"), "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+
+    def fmt(value):
+        if value is None or value == "":
+            return ""
+        if isinstance(value, int):
+            return str(value)
+        return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+    lines = [f"### {title}", "", "| " + " | ".join(keys) + " |",
+             "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(fmt(row.get(k, "")) for k in keys) + " |" for row in rows]
+    path.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines), flush=True)
+
+
+def main():
+    parser = demo_parser(__doc__)
+    parser.add_argument("--benchmark", default="both", choices=["killing", "perturbed", "both"])
+    parser.add_argument("--levels", type=int, default=None)
+    parser.add_argument("--work-precision", action="store_true")
+    args = parser.parse_args()
+    levels = QUICK_LEVELS if args.quick else LEVELS[: args.levels or 4]
+    out = pathlib.Path(args.out or f"runs/convergence{'_quick' if args.quick else ''}")
+    benchmarks = ["killing", "perturbed"] if args.benchmark == "both" else [args.benchmark]
+    combos = [(args.preset, "direct")]
+    if args.work_precision:
+        combos += [(p, s) for p in PRESETS for s in SOLVERS if (p, s) != combos[0]]
+    summary = {}
+    for benchmark in benchmarks:
+        t_end = args.t_end or (0.25 if args.quick else (1.0 if benchmark == "killing" else 0.5))
+        runs = {combo: [] for combo in combos}
+        for h, tau in levels:
+            tau = level_tau(h, tau, t_end)
+            for preset, solver in combos:
+                run = run_level(benchmark, h, tau, t_end, preset, solver,
+                                out / benchmark / f"h{h:g}_{preset}_{solver}")
+                runs[(preset, solver)].append(run)
+                if MPI.COMM_WORLD.rank == 0:
+                    print(f"{benchmark}: h = {h:g}, tau = {tau:.4g}, {preset}/{solver}: "
+                          f"{run['steps']} steps in {run['wall_s']:.1f} s", flush=True)
+        main_runs = runs[combos[0]]
+        reference = main_runs[-1] if benchmark == "perturbed" else None
+        rows = table(benchmark, main_runs, reference)
+        summary[benchmark] = rows
+        if MPI.COMM_WORLD.rank == 0:
+            out.mkdir(parents=True, exist_ok=True)
+            write_table(rows, out / f"convergence_{benchmark}",
+                        f"{benchmark}, preset {args.preset}, t_end = {t_end:g}"
+                        + (", errors against the finest level" if reference else ""))
+            if args.work_precision:
+                _work_precision_plot(benchmark, runs, combos, out)
+    return summary
+
+
+def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.Path) -> None:
+    """Error against wall time, against the finest run of the first (preset, solver)."""
+    reference = runs[combos[0]][-1]
+    plt = pyplot()
+    figure, axis = plt.subplots(figsize=(6, 4.5))
+    lines = []
+    for preset, solver in combos:
+        walls, errors = [], []
+        for run in runs[(preset, solver)]:
+            if benchmark == "killing":
+                error = float(run["data"]["div_error"][-1])
+            elif run is reference:
+                continue
+            else:
+                error = transient_error(run, reference)["E_N"]
+            walls.append(run["wall_s"])
+            errors.append(error)
+            lines.append({"preset": preset, "solver": solver, "h": run["h"], "tau": run["tau"],
+                          "loop_s": run["wall_s"], "error": error})
+        axis.loglog(walls, errors, "o-", label=f"{preset}, {solver}")
+    axis.set_xlabel("wall time of the time loop [s]")
+    axis.set_ylabel("e at t_end" if benchmark == "killing" else "rel. error of E_N(t)")
+    axis.legend()
+    axis.set_title(f"work-precision: {benchmark}")
+    figure.tight_layout()
+    figure.savefig(out / f"work_precision_{benchmark}.png", dpi=110)
+    with open(out / f"work_precision_{benchmark}.csv", "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(lines[0]))
+        writer.writeheader()
+        writer.writerows(lines)
+
+
+if __name__ == "__main__":
+    main()

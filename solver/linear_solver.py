@@ -66,17 +66,19 @@ class VertexInterleaving:
         self.matrix = A.createSubMatrix(self.rows, self.columns)
         self.rhs, self.solution = self.matrix.createVecs()
 
-    def update(self, A: PETSc.Mat, b: PETSc.Vec, x: PETSc.Vec) -> None:
-        """Copy the block matrix, right-hand side and guess into the interleaved ones."""
+    def update_matrix(self, A: PETSc.Mat) -> None:
+        """Copy the block matrix's values into the interleaved one."""
         fresh = A.createSubMatrix(self.rows, self.columns)
         fresh.copy(self.matrix, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         fresh.destroy()
-        self.rhs.array[:] = b.array_r[self.order]
-        self.solution.array[:] = x.array_r[self.order]
 
-    def solution_to(self, x: PETSc.Vec) -> None:
-        """Write the interleaved solution into the owned entries of the block vector."""
-        x.array[self.order] = self.solution.array_r
+    def to_interleaved(self, block: PETSc.Vec, interleaved: PETSc.Vec) -> None:
+        """Owned entries of a block vector -> an interleaved vector."""
+        interleaved.array[:] = block.array_r[self.order]
+
+    def to_block(self, interleaved: PETSc.Vec, block: PETSc.Vec) -> None:
+        """An interleaved vector -> the owned entries of a block vector."""
+        block.array[self.order] = interleaved.array_r
 
 
 class MonolithicSolver:

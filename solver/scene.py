@@ -2,7 +2,7 @@
 
     [surface]    kind, h, shape parameters or path, normals      (SurfaceSpec)
     [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
-    [model]      Re, Be, omega_t, omega_a
+    [model]      Re, Be, omega_t, omega_a, surface, flow, volume, omega_v
     [numerics]   preset = "converged" | "paper", then any single choice overridden
     [time]       tau, t_end
     [output]     every, pvd_every, plots, checkpoint
@@ -46,6 +46,8 @@ class Model:
     omega_a: float = 1e3
     surface: str = "evolving"   # evolving | fixed (V = 0, no geometry update, unknowns v*, p)
     flow: str = "navier-stokes"  # navier-stokes | stokes | none (v = p = 0: damped Helfrich flow)
+    volume: str = "free"        # free | multiplier | penalty (enclosed volume, forms/volume.py)
+    omega_v: float = 1e3        # volume penalty strength (volume = "penalty")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,6 +168,9 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("model", "Be"): (lambda v: v > 0, "Be > 0"),
     ("model", "omega_t"): (lambda v: v >= 0, "omega_t >= 0"),
     ("model", "omega_a"): (lambda v: v >= 0, "omega_a >= 0"),
+    ("model", "volume"): (lambda v: v in ("free", "multiplier", "penalty"),
+                          "free | multiplier | penalty"),
+    ("model", "omega_v"): (lambda v: v >= 0, "omega_v >= 0"),
     ("model", "surface"): (lambda v: v in ("evolving", "fixed"), "evolving | fixed"),
     ("model", "flow"): (lambda v: v in ("navier-stokes", "stokes", "none"),
                         "navier-stokes | stokes | none"),
@@ -287,6 +292,10 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
     if model.surface == "fixed" and model.flow == "none":
         raise InputError(f"{source}: [model] surface = \"fixed\" with flow = \"none\" leaves "
                          "nothing to solve (no V, no v)")
+    if model.surface == "fixed" and model.volume != "free":
+        raise InputError(f"{source}: [model] surface = \"fixed\" with volume = "
+                         f"\"{model.volume}\": a fixed surface keeps its volume by itself; "
+                         "use volume = \"free\"")
     return Scene(**sections, source=source)
 
 

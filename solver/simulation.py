@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 import ufl
-from dolfinx import fem
+from dolfinx import fem, la
 from dolfinx.cpp.la.petsc import get_local_vectors, scatter_local_vectors
 from dolfinx.cpp.fem.petsc import create_vector_block
 from dolfinx.fem.petsc import assemble_matrix_block, create_matrix_block
@@ -31,6 +31,7 @@ from fluidsurf.forms.measures import measure_forms
 from fluidsurf.forms.normal_velocity import normal_velocity_row
 from fluidsurf.forms.pressure import pressure_row
 from fluidsurf.forms.tangential_velocity import tangential_velocity_row
+from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
 from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.surfaces import Surface, create_surface
@@ -109,7 +110,8 @@ class Simulation:
         self.parameters = common.Parameters(
             Re=constant(model.Re), Be=constant(model.Be), tau=constant(scene.time.tau),
             D=constant(self.numerics["D"]), omega_t=constant(model.omega_t),
-            omega_a=constant(model.omega_a), A0=constant(1.0), A=constant(1.0))
+            omega_a=constant(model.omega_a), A0=constant(1.0), A=constant(1.0),
+            omega_v=constant(model.omega_v), volume0=constant(1.0), volume=constant(1.0))
         self.sphere_curvature = constant(-2.0)
         self.choices = common.Choices(
             viscous=self.numerics["viscous"], bending=self.numerics["bending"],
@@ -126,8 +128,10 @@ class Simulation:
         self.v_old.x.array[:] = initial_tangential_velocity(
             scene, self.geometry.x, self.normals).ravel()
         self.v.x.array[:] = self.v_old.x.array
-        self.parameters.A0.value = self.geometry.report().area
-        self.parameters.A.value = self.parameters.A0.value
+        report = self.geometry.report()
+        self.parameters.A0.value = self.parameters.A.value = report.area
+        self.parameters.volume0.value = self.parameters.volume.value = report.volume
+        self.volume_multiplier = 0.0
 
         self._build_system()
         self.times = StepTimes()
@@ -147,6 +151,8 @@ class Simulation:
             # A0 is the scene's initial area, which rebuilding the mesh reproduces; files
             # written before it was stored fall back to that.
             arrays["A0"] = state["A0"] if "A0" in state else self.parameters.A0.value
+            arrays["volume0"] = (state["volume0"] if "volume0" in state
+                                 else self.parameters.volume0.value)
         except (OSError, KeyError, ValueError) as error:
             raise InputError(f"--restart {path}: not a fluidsurf state file ({error})") from None
         report = self.geometry.report()
@@ -164,6 +170,7 @@ class Simulation:
         self.v_old.x.array[:] = self.v.x.array
         self.t, self.step_index = float(arrays["t"]), int(arrays["step"])
         self.parameters.A0.value = float(arrays["A0"])
+        self.parameters.volume0.value = float(arrays["volume0"])
         self._update_geometry_coefficients()
 
     # -- forms and the block system ------------------------------------------------
@@ -190,9 +197,15 @@ class Simulation:
             norm_squared=self.norm_squared)
         previous = common.PreviousState(normal_velocity=self.V_old, tangential_velocity=self.v_old)
         dx = common.measure(self.mesh, self.choices)
+        def normal_row():
+            a, L = normal_velocity_row(unknowns, geometry, previous, self.parameters,
+                                       self.choices, dx)
+            if self.scene.model.volume == "penalty":
+                L += volume_penalty_force(unknowns, self.parameters, dx)
+            return a, L
+
         builders = {
-            "V": lambda: normal_velocity_row(unknowns, geometry, previous, self.parameters,
-                                             self.choices, dx),
+            "V": normal_row,
             "v": lambda: tangential_velocity_row(unknowns, geometry, previous, self.parameters,
                                                  self.choices, dx),
             "p": lambda: pressure_row(unknowns, geometry, self.parameters, self.choices, dx),
@@ -212,10 +225,21 @@ class Simulation:
         self.A = create_matrix_block(self.a)
         self.b = create_vector_block(self.maps)
         self.x = create_vector_block(self.maps)  # ghosted, like b
+        # The volume multiplier's vector c_i = nu_i . int phi_i n_h (forms/volume.py).
+        self.volume_variation = None
+        if self.scene.model.volume == "multiplier":
+            cell_normal = ufl.CellNormal(self.mesh)
+            orientation = self.comm.allreduce(fem.assemble_scalar(fem.form(
+                ufl.dot(self.normal, cell_normal) * dx)), op=MPI.SUM)
+            self.volume_variation = fem.form(volume_variation_form(
+                ufl.TestFunction(self.vector_space),
+                math.copysign(1.0, orientation) * cell_normal, dx))
+            self.volume_vector = create_vector_block(self.maps)
         solver = self.scene.solver
         self._assemble()  # the interleaved copy takes the assembled nonzero pattern
         self.interleaving = VertexInterleaving(
             self.A, [bs for _, bs in self.maps], self.geometry.n_owned)
+        self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options)
         self.measure_forms = {name: fem.form(form) for name, form in measure_forms(
@@ -226,14 +250,28 @@ class Simulation:
         self.A.zeroEntries()
         assemble_matrix_block(self.A, self.a)
         self.A.assemble()
-        with self.b.localForm() as local:
+        self._assemble_block_vector(self.b, self.L)
+        if self.volume_variation is not None:
+            self._assemble_volume_vector()
+
+    def _assemble_volume_vector(self):
+        variation = fem.assemble_vector(self.volume_variation)
+        variation.scatter_reverse(la.ScatterMode.add)
+        n = self.geometry.n_owned
+        c = np.sum(variation.array[: 3 * n].reshape(-1, 3) * self.normals[:n], axis=1)
+        blocks = [np.zeros((m.size_local + m.num_ghosts) * bs) for m, bs in self.maps]
+        blocks[self.fields.index("V")][:n] = c
+        scatter_local_vectors(self.volume_vector, blocks, self.maps)
+
+    def _assemble_block_vector(self, vector, forms):
+        with vector.localForm() as local:
             local.set(0.0)
-        blocks = get_local_vectors(self.b, self.maps)
-        for block, form in zip(blocks, self.L):
+        blocks = get_local_vectors(vector, self.maps)
+        for block, form in zip(blocks, forms):
             if form is not None:
                 fem.assemble_vector(block, form)
-        scatter_local_vectors(self.b, blocks, self.maps)
-        self.b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        scatter_local_vectors(vector, blocks, self.maps)
+        vector.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
 
     def _split_solution(self):
         """Copy the block solution into V, v*, p (and H*), ghosts updated."""
@@ -273,6 +311,38 @@ class Simulation:
                                else self.geometry.vertex_normals("angle"))
         self._update_geometry_coefficients()
 
+    def _solve(self):
+        """The monolithic solve in interleaved order, with the volume multiplier if any.
+
+        With the multiplier the system is bordered, [A, -c; c^T, 0] [x; lambda] =
+        [b; r] with r = (Vol0 - Vol)/tau (forms/volume.py); one factorisation of A
+        serves both solves.
+        """
+        interleaving = self.interleaving
+        interleaving.update_matrix(self.A)
+        interleaving.to_interleaved(self.b, interleaving.rhs)
+        interleaving.to_interleaved(self.x, interleaving.solution)
+        self.last_stats = self.solver.solve(interleaving.rhs, interleaving.solution)
+        if self.volume_variation is not None:
+            # A x - lambda c = b and c.x = r:  x = y + lambda z with A y = b, A z = c,
+            # so lambda = (r - c.y) / (c.z).
+            c, z = self._volume_c, self._volume_z
+            interleaving.to_interleaved(self.volume_vector, c)
+            z.set(0.0)
+            stats = self.solver.solve(c, z)
+            self.last_stats.iterations += stats.iterations
+            tau = self.parameters.tau.value
+            r = (self.parameters.volume0.value - self.parameters.volume.value) / tau
+            response = c.dot(z)
+            if not (math.isfinite(response) and response != 0.0):
+                raise SolverFailure(f"the volume multiplier is undetermined (c.A^-1 c = "
+                                    f"{response}): no normal motion changes the volume")
+            # On a sphere (H constant) the area and volume constraints coincide at first
+            # order: response -> 0 and lambda and p share one force; x stays accurate.
+            self.volume_multiplier = (r - c.dot(interleaving.solution)) / response
+            interleaving.solution.axpy(self.volume_multiplier, z)
+        interleaving.to_block(interleaving.solution, self.x)
+
     # -- one step -------------------------------------------------------------------
 
     def step(self):
@@ -281,8 +351,9 @@ class Simulation:
         start = time.perf_counter()
         if self.scene.model.surface == "evolving":
             self._move_geometry(tau)
-        area = self.geometry.integrate(np.ones(self.geometry.n_local))
-        self.parameters.A.value = area
+        report = self.geometry.report()
+        self.parameters.A.value = area = report.area
+        self.parameters.volume.value = report.volume
         self.sphere_curvature.value = -2.0 / math.sqrt(area / (4 * math.pi))
         geometry_done = time.perf_counter()
         self._assemble()
@@ -290,12 +361,10 @@ class Simulation:
         if self.scene.solver.method != "direct":
             self._initial_guess()  # a direct solve ignores it
         step_number, t_next = self.step_index + 1, self.t + tau
-        self.interleaving.update(self.A, self.b, self.x)
         try:
-            self.last_stats = self.solver.solve(self.interleaving.rhs, self.interleaving.solution)
+            self._solve()
         except SolverFailure as error:
             raise SimulationFailure(f"step {step_number} (t = {t_next:.6g}): {error}") from None
-        self.interleaving.solution_to(self.x)
         self._split_solution()
         if "V" not in self.fields:
             self.V.x.array[:] = 0.0
@@ -352,6 +421,7 @@ class Simulation:
             "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),
             "div_error_extended": math.sqrt(max(values["div_error_extended_squared"], 0.0)),
             "E_helfrich": values["E_helfrich"],
+            "volume_multiplier": self.volume_multiplier,
             "E_area_penalty": 0.5 * self.scene.model.omega_a / self.parameters.A0.value**2
             * (report.area - self.parameters.A0.value) ** 2,
         }

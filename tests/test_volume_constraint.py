@@ -1,0 +1,76 @@
+"""The enclosed-volume constraint ([model] volume = "multiplier" | "penalty").
+
+The multiplier is a bordered system solved with one factorisation (solver/simulation.py):
+its constraint sum_i c_i V_i = (Vol0 - Vol)/tau must hold to solver tolerance every step,
+and the volume then deviates only by the O(tau^2) curvature of one explicit move.
+"""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from fluidsurf.solver.scene import scene_from_dict
+from fluidsurf.solver.simulation import Simulation
+
+ELLIPSOID = {"kind": "ellipsoid", "h": 0.2, "a": 1.0, "b": 0.8, "c": 0.6}
+
+
+def relax(volume: str, tau: float = 0.02, t_end: float = 3.0, **model):
+    """An ellipsoid relaxing under Helfrich flow, area kept by the pressure."""
+    scene = scene_from_dict({"surface": ELLIPSOID, "model": {"volume": volume, **model},
+                             "time": {"tau": tau}})
+    simulation = Simulation(scene, MPI.COMM_SELF)
+    volume0 = simulation.parameters.volume0.value
+    deviations, residuals, helfrich = [], [], []
+    for _ in range(int(round(t_end / tau))):
+        simulation.step()
+        if volume == "multiplier":
+            n = simulation.geometry.n_owned
+            c = simulation.volume_vector.getArray()[:n]  # the V block comes first
+            r = (volume0 - simulation.parameters.volume.value) / tau
+            residuals.append(abs(c @ simulation.V.x.array[:n] - r) / np.abs(c).sum())
+        measures = simulation.measures()
+        deviations.append(abs(measures["volume"] / volume0 - 1))
+        helfrich.append(measures["E_helfrich"])
+    return np.array(deviations), np.array(residuals), np.array(helfrich), simulation
+
+
+def test_volume_multiplier_keeps_the_volume_and_the_constraint_holds_exactly():
+    free, _, helfrich_free, _ = relax("free")
+    kept, residuals, helfrich, simulation = relax("multiplier")
+    print("max |dVol/Vol0|: free", free.max(), "multiplier", kept.max(),
+          "constraint residual", residuals.max(), "lambda", simulation.volume_multiplier)
+    assert residuals.max() < 1e-12
+    assert kept.max() < 2e-5
+    assert kept.max() < 1e-2 * free.max()
+    # The multiplier does work: the shapes relax differently, and the energy still falls.
+    assert helfrich[-1] < helfrich[0]
+    assert abs(helfrich[-1] - helfrich_free[-1]) > 1e-3 * helfrich[0]
+
+
+def test_volume_error_is_the_second_order_error_of_one_explicit_move():
+    """Halving tau divides the largest volume deviation up to t = 0.4 by about four (not
+    two: the correction stops it from accumulating over the steps). Measured ratios
+    3.2 and 3.8. (Later, at tau = 0.0025 on this h = 0.2 mesh, grid-scale roughness
+    grows and with it the deviation: see the README on tau at fixed h.)"""
+    coarse = relax("multiplier", tau=0.02, t_end=0.4)[0]
+    fine = relax("multiplier", tau=0.01, t_end=0.4)[0]
+    finer = relax("multiplier", tau=0.005, t_end=0.4)[0]
+    ratios = coarse.max() / fine.max(), fine.max() / finer.max()
+    print("max volume deviation", coarse.max(), fine.max(), finer.max(), "ratios", ratios)
+    assert min(ratios) > 2.8
+
+
+def test_volume_penalty_keeps_the_volume_to_its_strength():
+    free = relax("free")[0].max()
+    weak = relax("penalty", omega_v=1e2)[0].max()
+    strong = relax("penalty", omega_v=1e4)[0].max()
+    print("max volume deviation: free", free, "omega_v 1e2", weak, "1e4", strong)
+    assert strong < weak < free
+
+
+def test_a_fixed_surface_with_a_volume_constraint_is_refused():
+    from fluidsurf.solver.errors import InputError
+
+    with pytest.raises(InputError, match="fixed.*volume"):
+        scene_from_dict({"model": {"surface": "fixed", "volume": "multiplier"}})

@@ -64,6 +64,7 @@ class Parameters:
 
     Re: object        # Reynolds number
     Be: object        # bending capillary number
+    H0: object        # spontaneous curvature (sign convention of H: unit sphere H = -2)
     tau: object       # time step
     D: object         # artificial diffusion on the increment of V
     omega_t: object   # penalty on the normal part of the extended velocity
@@ -80,8 +81,9 @@ class Choices:
         viscous: "covariant" (P grad v P : P grad alpha P, the continuous operator) or
             "cartesian" (grad v : grad alpha, the literal component reading of
             (num4space), which adds a damping (B v, B alpha)/Re).
-        bending: "implicit" (through the extra unknown H* = H + tau(Lap V + ||B||^2 V))
-            or "explicit" (H^m in the force, as printed).
+        bending: "implicit" (through the extra unknown H* = H + tau(Lap V + ||B||^2 V)),
+            "explicit" (H^m in the force, as printed) or "none" (no Helfrich force,
+            Be = infinity: the scene's [model] bending = false; no H* unknown).
         area_constraint: "discrete-divergence" ((p, div_h(alpha nu)) and
             -(div_h(V nu), beta): the exact area variation of the moving mesh) or
             "curvature" (-(p H, alpha) and (V H, beta), as printed).

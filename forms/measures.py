@@ -3,10 +3,11 @@
     E_T = 1/2 (v, v),   E_N = 1/2 (V, V),   sigma_S = (H - H_S)^2 integrated,
     e_cellwise = || div_h v - V H ||_L2 (returned squared; the solver takes the root),
     L = int X x (v + V nu) dS (one form per component),
-    E_helfrich = 1/(2 Be) int H^2 dS: the potential of the normal force
-        (1/Be)(-Lap H - H^3/2 + 2 H K) of the normal equation (d/dt int H^2 =
-        -2 int V (-Lap H - H^3/2 + 2 H K) under normal motion), so that without flow
-        E_N + E_helfrich (+ the area penalty's potential) can only decrease.
+    E_helfrich = 1/(2 Be) int (H - H0)^2 dS: the potential of the normal force
+        f = (1/Be)(-Lap H - H^3/2 + 2 H K - 2 H0 K + H0^2 H/2) of the normal equation
+        (dE_helfrich/dt = -int V f under normal motion; derivation in
+        forms/normal_velocity.py), so that without flow E_N + E_helfrich (+ the area
+        penalty's potential) can only decrease.
 """
 
 from __future__ import annotations
@@ -26,8 +27,13 @@ from fluidsurf.forms.common import surface_divergence
 # vertices like every other derivative of the scheme (solver/simulation.py).
 
 
+def helfrich_energy(mean_curvature, H0, Be, dx):
+    """E_helfrich = 1/(2 Be) int (H - H0)^2 dS."""
+    return 0.5 / Be * (mean_curvature - H0) ** 2 * dx
+
+
 def measure_forms(mesh, normal_velocity, tangential_velocity, normal, mean_curvature,
-                  sphere_curvature, Be, dx) -> dict:
+                  sphere_curvature, Be, dx, H0=0.0) -> dict:
     """{name: scalar form} of the measured functionals."""
     V, v, nu, H = normal_velocity, tangential_velocity, normal, mean_curvature
     X = ufl.SpatialCoordinate(mesh)
@@ -41,7 +47,7 @@ def measure_forms(mesh, normal_velocity, tangential_velocity, normal, mean_curva
         "div_error_cellwise_squared": divergence_error**2 * dx,
         "div_error_extended_squared": extended_divergence_error**2 * dx,
         "area": ufl.as_ufl(1.0) * dx,
-        "E_helfrich": 0.5 / Be * H**2 * dx,
+        "E_helfrich": helfrich_energy(H, H0, Be, dx),
     }
     for i, axis in enumerate("xyz"):
         forms[f"L_{axis}"] = momentum[i] * dx

@@ -7,7 +7,7 @@ Weak form (method.md, "The coupled linear system"), everything on S^m:
       + (p H, alpha)        or  -(p, div_h(alpha nu))                   [area multiplier]
       - (2/Re) (B : grad v*, alpha)
       + (2 B v^(m-1) . v*, alpha) - (B v^(m-1) . v^(m-1), alpha)        [<B v, v>, Newton]
-      - (1/Be) (grad H_b, grad alpha) - (1/Be) (-H^3/2 + 2 H K, alpha)  [Helfrich, H0 = 0]
+      - (1/Be) (grad H_b, grad alpha) - (1/Be) (h(H, K, H0), alpha)     [Helfrich]
       - (omega_a / A0^2) (A - A0) (H, alpha)                            [area penalty]
       + D (grad (V - V^(m-1)), grad alpha)                              [artificial diffusion]
       = 0,
@@ -17,6 +17,35 @@ bending = "implicit" and H_b = H^m when "explicit". The paper's -(2/Re) in front
 whole bracket of (num3space) is a typesetting slip: only ||B||^2 V carries 2/Re.
 (-Lap_S H, alpha) is written as (grad H, grad alpha) on the closed surface. g^m's
 v^m is replaced by v* (first order in tau, like the substitution v* - tau grad p).
+
+The Helfrich force with spontaneous curvature H0 (bending = "none": no such term).
+It is minus the L2 variation, with respect to the normal velocity V, of
+
+    E = 1/(2 Be) int (H - H0)^2 dA,
+
+in this code's conventions (outward nu, H = tr B, unit sphere H = -2), where under the
+normal motion X' = V nu (method.md; forms/curvature.py)
+
+    d_t H = Lap_S V + ||B||^2 V,        d_t dA = -H V dA.
+
+So, with H0 constant and Lap_S self-adjoint on the closed surface,
+
+    dE/dt = 1/(2 Be) int [2 (H - H0)(Lap_S V + ||B||^2 V) - (H - H0)^2 H V] dA
+          = 1/Be int V [Lap_S H + (H - H0) ||B||^2 - H (H - H0)^2 / 2] dA
+          = -int V f dA,
+
+    f = (1/Be) (-Lap_S H + h(H, K, H0)),
+    h(H, K, H0) = -(H - H0) ||B||^2 + H (H - H0)^2 / 2
+                = -(H - H0) (H (H + H0)/2 - 2 K)           (||B||^2 = H^2 - 2 K)
+                = -H^3/2 + 2 H K - 2 H0 K + H0^2 H / 2.
+
+At H0 = 0 this is the paper's (1/Be)(-Lap_S H - H^3/2 + 2 H K) (sns3). Weakly,
+(f, alpha) = (1/Be) (grad H, grad alpha) + (1/Be) (h, alpha) (`helfrich_force`). The
+-2 H0 K term is the variation of -(H0/Be) int H dA (d/dt int H dA = -2 int K V dA), the
+H0^2 H/2 term that of H0^2/(2 Be) A. On a sphere of radius R (H = -2/R, K = H^2/4)
+h = H H0 (H0 - H)/2: only H = H0 is force-free, and the pressure takes the constant
+part. H0 is a `fem.Constant`: changing it does not recompile; tests/
+test_spontaneous_curvature.py checks f against finite differences of the discrete E.
 
 Linearisation around t^(m-1): <B v, v> ~ 2 <B v^(m-1), v> - <B v^(m-1), v^(m-1)>;
 2 grad_v V ~ 2 v^(m-1) . grad V (Oseen), plus 2 v . grad V^(m-1) - 2 v^(m-1) . grad V^(m-1)
@@ -29,6 +58,21 @@ import ufl
 
 from fluidsurf.forms.common import (Choices, GeometryCoefficients, Parameters, PreviousState,
                                     Unknowns, add, normal_divergence)
+
+
+def helfrich_lower_order(H, K, H0):
+    """h(H, K, H0) = -(H - H0)(H (H + H0)/2 - 2 K): the Helfrich force without -Lap_S H."""
+    return -(H - H0) * (H * (H + H0) / 2 - 2 * K)
+
+
+def helfrich_force(H, K, H0, Be, alpha, dx):
+    """(f, alpha) = (1/Be)(grad H, grad alpha) + (1/Be)(h(H, K, H0), alpha), explicit in H.
+
+    Minus the directional derivative of E = 1/(2 Be) int (H - H0)^2 dA along the normal
+    velocity alpha (module docstring); alpha may be a test function or a Function.
+    """
+    return (1 / Be * ufl.inner(ufl.grad(H), ufl.grad(alpha)) * dx
+            + 1 / Be * helfrich_lower_order(H, K, H0) * alpha * dx)
 
 
 def normal_velocity_row(unknowns: Unknowns, geometry: GeometryCoefficients,
@@ -66,12 +110,13 @@ def normal_velocity_row(unknowns: Unknowns, geometry: GeometryCoefficients,
         else:
             add(a, "p", p * H * alpha * dx)
 
-    if unknowns.has("H"):
+    H0 = parameters.H0
+    if choices.bending == "implicit":
+        # -Lap_S H through H* (H0 is constant, so Lap_S (H - H0) = Lap_S H); h explicit.
         add(a, "H", -1 / Be * ufl.inner(ufl.grad(unknowns.trial["H"]), ufl.grad(alpha)) * dx)
-    elif choices.bending != "none":
-        L += 1 / Be * ufl.inner(ufl.grad(H), ufl.grad(alpha)) * dx
-    if choices.bending != "none":
-        L += 1 / Be * (-H**3 / 2 + 2 * H * K) * alpha * dx
+        L += 1 / Be * helfrich_lower_order(H, K, H0) * alpha * dx
+    elif choices.bending == "explicit":
+        L += helfrich_force(H, K, H0, Be, alpha, dx)
 
     if choices.area_penalty:
         L += parameters.omega_a / parameters.A0**2 * (parameters.A - parameters.A0) * H * alpha * dx

@@ -6,7 +6,8 @@
                       on rank 0 in the input vertex numbering, written atomically
     scene.toml        the scene as run: every default filled, numerics resolved
     provenance.json   version, git commit, dolfinx/PETSc versions, mesh statistics,
-                      resolved numerics, ranks, wall time, status (running|done|failed)
+                      resolved numerics, active fields and terms, ranks, wall time,
+                      status (running|done|failed)
     *.png             plots of the measures (matplotlib, if installed)
 """
 
@@ -153,6 +154,7 @@ class RunOutput:
                      "normal_source": simulation.surface.normal_source},
             "numerics": simulation.numerics,
             "active_fields": simulation.fields,
+            "active_terms": simulation.active_terms(),
             "unknowns": int(simulation.A.getSize()[0]),
             "solver": {"method": simulation.scene.solver.method,
                        "factorizations": simulation.solver.total.factorizations,

@@ -2,7 +2,7 @@
 
     [surface]    kind, h, shape parameters or path, normals      (SurfaceSpec)
     [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
-    [model]      Re, Be, omega_t, omega_a
+    [model]      Re, Be, omega_t, omega_a, surface, flow, bending, H0
     [numerics]   preset = "converged" | "paper", then any single choice overridden
     [time]       tau, t_end
     [output]     every, pvd_every, plots, checkpoint
@@ -11,6 +11,8 @@
 Unknown sections and keys, wrong types and out-of-range values raise InputError
 naming the file, the key, the value and what is allowed, before any mesh is built.
 `--set section.key=value` overrides are applied first (values parsed as TOML).
+Combinations of [model] keys that contradict each other (CONFLICTS in
+`check_model_conflicts`) raise InputError naming both keys.
 """
 
 from __future__ import annotations
@@ -38,14 +40,27 @@ class Initial:
 
 @dataclasses.dataclass(frozen=True)
 class Model:
-    """Physical parameters (paper Section 4 defaults)."""
+    """Physical parameters (paper Section 4 defaults) and which parts of the model exist.
+
+    Attributes:
+        surface: "evolving" or "fixed" (V = 0, no geometry update, unknowns v*, p).
+        flow: "navier-stokes", "stokes" (no inertial terms) or "none" (v = p = 0:
+            damped Helfrich flow with the area penalty).
+        bending: the Helfrich force (false: Be = infinity, no H* unknown, no bending
+            terms compiled). Unset, it is true on an evolving and false on a fixed
+            surface; a loaded Scene always holds the resolved bool.
+        H0: spontaneous curvature in the energy 1/(2 Be) int (H - H0)^2, in the sign
+            convention of H (a sphere of radius R has H = -2/R).
+    """
 
     Re: float = 1.0
     Be: float = 2.0
     omega_t: float = 1e5
     omega_a: float = 1e3
-    surface: str = "evolving"   # evolving | fixed (V = 0, no geometry update, unknowns v*, p)
-    flow: str = "navier-stokes"  # navier-stokes | stokes | none (v = p = 0: damped Helfrich flow)
+    surface: str = "evolving"
+    flow: str = "navier-stokes"
+    bending: bool | None = None
+    H0: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,13 +151,21 @@ class Scene:
         With flow = "none" there is no pressure to carry the area constraint, so the
         area penalty is on (the paper's "no flow" comparison: damped Helfrich flow with
         the area penalty) unless the scene turns it off explicitly.
+
+        On a fixed surface there is no normal equation, so neither area term exists
+        (area_penalty and area_correction resolve to false). Without bending there is
+        no bending discretisation to choose: the "bending" entry is left out.
         """
         choices = dict(PRESETS[self.numerics.preset])
         if self.model.flow == "none":
             choices["area_penalty"] = True
+        if self.model.surface == "fixed":
+            choices["area_penalty"] = choices["area_correction"] = False
         for key, value in dataclasses.asdict(self.numerics).items():
             if key != "preset" and value is not None:
                 choices[key] = value
+        if not self.model.bending:
+            del choices["bending"]
         choices["preset"] = self.numerics.preset
         return choices
 
@@ -151,6 +174,8 @@ class Scene:
         data = {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
         data["numerics"] = self.resolved_numerics()
         data["surface"] = {k: v for k, v in data["surface"].items() if v is not None}
+        if self.model.surface == "fixed":
+            del data["model"]["omega_a"]  # no area penalty on a fixed surface
         return data
 
 
@@ -169,6 +194,7 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("model", "surface"): (lambda v: v in ("evolving", "fixed"), "evolving | fixed"),
     ("model", "flow"): (lambda v: v in ("navier-stokes", "stokes", "none"),
                         "navier-stokes | stokes | none"),
+    ("model", "H0"): (math.isfinite, "a finite number"),
     ("numerics", "preset"): (lambda v: v in PRESETS, "converged | paper"),
     ("numerics", "D"): (lambda v: v >= 0, "D >= 0"),
     ("numerics", "bending"): (lambda v: v in ("implicit", "explicit"), "implicit | explicit"),
@@ -283,11 +309,61 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
         if not path.is_absolute():
             data["surface"]["path"] = str((pathlib.Path(source).parent / path).resolve())
     sections = {name: _section(source, name, data.get(name, {})) for name in SECTIONS}
-    model = sections["model"]
-    if model.surface == "fixed" and model.flow == "none":
-        raise InputError(f"{source}: [model] surface = \"fixed\" with flow = \"none\" leaves "
-                         "nothing to solve (no V, no v)")
-    return Scene(**sections, source=source)
+    explicit = {(name, key) for name, table in data.items() for key in table}
+    model = check_model_conflicts(sections["model"], sections["numerics"], explicit, source)
+    return Scene(**{**sections, "model": model}, source=source)
+
+
+def check_model_conflicts(model: Model, numerics: Numerics, explicit: set,
+                          source: str = "<scene>") -> Model:
+    """Reject contradictory [model] combinations; return the model with bending resolved.
+
+    explicit: the (section, key) pairs the scene set itself (file or --set). The
+    conflicts, each an InputError naming the keys:
+
+    - surface = "fixed" (no normal equation, V = 0) with flow = "none" (nothing left
+      to solve), bending = true, H0 != 0, omega_a set, [numerics] bending set, or
+      [numerics] area_penalty / area_correction = true (the area terms act through the
+      normal equation);
+    - bending = false with H0 != 0 (H0 lives in the bending energy), with flow = "none"
+      (nothing would move the surface) or with [numerics] bending set (no bending
+      force to discretise).
+    """
+    def conflict(message):
+        raise InputError(f"{source}: [model] {message}")
+
+    if model.surface == "fixed":
+        if model.flow == "none":
+            conflict('surface = "fixed" with flow = "none" leaves nothing to solve (no V, no v)')
+        if model.bending:
+            conflict('surface = "fixed" with bending = true: a fixed surface has no normal '
+                     "equation for the bending force to act in")
+        if model.H0 != 0:
+            conflict(f'surface = "fixed" with H0 = {model.H0!r}: the spontaneous curvature '
+                     "acts through the bending force, which a fixed surface does not have")
+        if ("model", "omega_a") in explicit:
+            conflict(f'surface = "fixed" with omega_a = {model.omega_a!r}: the area penalty '
+                     "acts in the normal equation, which a fixed surface does not have")
+        for key in ("area_penalty", "area_correction"):
+            if getattr(numerics, key):
+                conflict(f'surface = "fixed" with [numerics] {key} = true: the area terms act '
+                         "through the normal equation, which a fixed surface does not have")
+        if ("numerics", "bending") in explicit:
+            conflict('surface = "fixed" with [numerics] bending set: a fixed surface has no '
+                     "bending force to discretise")
+        model = dataclasses.replace(model, bending=False)
+    elif model.bending is None:
+        model = dataclasses.replace(model, bending=True)
+    if not model.bending:
+        if model.H0 != 0:
+            conflict(f"bending = false with H0 = {model.H0!r}: the spontaneous curvature "
+                     "lives in the bending energy")
+        if model.flow == "none":
+            conflict('bending = false with flow = "none": nothing would move the surface')
+        if ("numerics", "bending") in explicit:
+            conflict("bending = false with [numerics] bending set: there is no bending force "
+                     "to discretise")
+    return model
 
 
 def load_scene(path: str, overrides=()) -> Scene:

@@ -107,12 +107,14 @@ class Simulation:
         model = scene.model
         constant = lambda value: fem.Constant(mesh, PETSc.ScalarType(value))  # noqa: E731
         self.parameters = common.Parameters(
-            Re=constant(model.Re), Be=constant(model.Be), tau=constant(scene.time.tau),
+            Re=constant(model.Re), Be=constant(model.Be), H0=constant(model.H0),
+            tau=constant(scene.time.tau),
             D=constant(self.numerics["D"]), omega_t=constant(model.omega_t),
             omega_a=constant(model.omega_a), A0=constant(1.0), A=constant(1.0))
         self.sphere_curvature = constant(-2.0)
         self.choices = common.Choices(
-            viscous=self.numerics["viscous"], bending=self.numerics["bending"],
+            viscous=self.numerics["viscous"],
+            bending=self.numerics["bending"] if model.bending else "none",
             area_constraint=self.numerics["area_constraint"],
             area_penalty=self.numerics["area_penalty"],
             area_correction=self.numerics["area_correction"], inertia=self.numerics["inertia"],
@@ -177,6 +179,33 @@ class Simulation:
             fields.append("H")
         return fields
 
+    def active_terms(self) -> list[str]:
+        """The model's terms this scene compiles (provenance.json), from its fields and choices.
+
+        "spontaneous curvature" is listed when H0 != 0 (its terms are compiled with the
+        bending force either way, H0 being a Constant).
+        """
+        fields, choices = self.active_fields(), self.choices
+        terms = []
+        if "v" in fields:
+            terms += ["viscous", "normal penalty"]
+            if choices.flow == "navier-stokes":
+                terms.append("inertia")
+        if "p" in fields:
+            terms.append("inextensibility" if "V" in fields else "incompressibility")
+        if "V" in fields:
+            if choices.bending != "none":
+                terms.append("bending")
+                if self.scene.model.H0 != 0:
+                    terms.append("spontaneous curvature")
+            if choices.area_penalty:
+                terms.append("area penalty")
+            if choices.area_correction and "p" in fields:
+                terms.append("area correction")
+            if self.numerics["D"] > 0:
+                terms.append("artificial diffusion")
+        return terms
+
     def _build_system(self):
         fields = self.active_fields()
         spaces = {"V": self.scalar_space, "v": self.vector_space, "p": self.scalar_space,
@@ -217,7 +246,7 @@ class Simulation:
                                        solver.refactor_iterations, solver.petsc_options)
         self.measure_forms = {name: fem.form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
-            self.sphere_curvature, self.parameters.Be, dx).items()}
+            self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}
 
     def _assemble(self):
         self.A.zeroEntries()
@@ -346,7 +375,8 @@ class Simulation:
             "factorizations": self.solver.total.factorizations,
             "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),
             "div_error_extended": math.sqrt(max(values["div_error_extended_squared"], 0.0)),
-            "E_helfrich": values["E_helfrich"],
+            # Be = infinity without bending: no bending energy.
+            "E_helfrich": values["E_helfrich"] if self.choices.bending != "none" else 0.0,
             "E_area_penalty": 0.5 * self.scene.model.omega_a / self.parameters.A0.value**2
             * (report.area - self.parameters.A0.value) ** 2,
         }

@@ -24,23 +24,23 @@ from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
 
 
-def main():
-    quiet_logging()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scene")
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--warmup", type=int, default=3)
-    args = parser.parse_args()
-    comm = MPI.COMM_WORLD
-    scene = load_scene(args.scene, args.overrides)
-    simulation = Simulation(scene, comm)
-    for _ in range(args.warmup):
+def measure_step_cost(simulation: Simulation, steps: int = 20, warmup: int = 3) -> dict:
+    """Time `steps` steps of a simulation after `warmup` untimed ones (collective).
+
+    Returns the problem size, active fields and terms, median per-step times in ms
+    (geometry, assembly, solve, total), the mean total, the cost of one output step
+    (measures and the gathered checkpoint arrays, without the file system), the
+    factorisations in the timed steps and the median KSP iterations.
+    """
+    from fluidsurf.solver.surface_report import gather_vertex_data
+
+    comm = simulation.comm
+    for _ in range(warmup):
         simulation.step()
     samples = {"geometry": [], "assembly": [], "solve": [], "total": []}
     factorizations = simulation.solver.total.factorizations
     iterations = []
-    for _ in range(args.steps):
+    for _ in range(steps):
         before = dict(vars(simulation.times))
         comm.Barrier()
         start = time.perf_counter()
@@ -50,10 +50,6 @@ def main():
         for key in ("geometry", "assembly", "solve"):
             samples[key].append(getattr(simulation.times, key) - before[key])
         iterations.append(simulation.last_stats.iterations)
-    # Output cost per output step: the measures (forms, vertex normals, recovered
-    # divergence) and the gathered checkpoint arrays, without the file system.
-    from fluidsurf.solver.surface_report import gather_vertex_data
-
     output_samples = []
     for _ in range(5):
         comm.Barrier()
@@ -62,20 +58,38 @@ def main():
         gather_vertex_data(simulation.surface, {"nu": simulation.normals})
         comm.Barrier()
         output_samples.append(time.perf_counter() - start)
+    report = simulation.geometry.report()
+    return {
+        "vertices": report.vertices, "unknowns": int(simulation.A.getSize()[0]),
+        "fields": simulation.fields, "terms": simulation.active_terms(),
+        "solver": simulation.scene.solver.method, "steps_timed": steps,
+        "median_ms": {k: round(1e3 * float(np.median(v)), 2) for k, v in samples.items()},
+        "mean_total_ms": round(1e3 * float(np.mean(samples["total"])), 2),
+        "output_step_ms": round(1e3 * float(np.median(output_samples)), 2),
+        "factorizations_in_timed_steps": simulation.solver.total.factorizations - factorizations,
+        "median_ksp_iterations": float(np.median(iterations)),
+    }
+
+
+def machine() -> dict:
+    return {"cpu": cpu_name(), "machine": platform.machine()}
+
+
+def main():
+    quiet_logging()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene")
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--warmup", type=int, default=3)
+    args = parser.parse_args()
+    comm = MPI.COMM_WORLD
+    simulation = Simulation(load_scene(args.scene, args.overrides), comm)
+    cost = measure_step_cost(simulation, args.steps, args.warmup)
     if comm.rank == 0:
-        report = simulation.geometry.report()
-        print(json.dumps({
-            "benchmark": "time step", "scene": args.scene, "overrides": args.overrides,
-            "ranks": comm.size, "vertices": report.vertices,
-            "unknowns": int(simulation.A.getSize()[0]), "fields": simulation.fields,
-            "solver": scene.solver.method, "steps_timed": args.steps,
-            "median_ms": {k: round(1e3 * float(np.median(v)), 2) for k, v in samples.items()},
-            "mean_total_ms": round(1e3 * float(np.mean(samples["total"])), 2),
-            "output_step_ms": round(1e3 * float(np.median(output_samples)), 2),
-            "factorizations_in_timed_steps": simulation.solver.total.factorizations - factorizations,
-            "median_ksp_iterations": float(np.median(iterations)),
-            "cpu": cpu_name(), "machine": platform.machine(),
-        }, indent=2))
+        print(json.dumps({"benchmark": "time step", "scene": args.scene,
+                          "overrides": args.overrides, "ranks": comm.size, **cost, **machine()},
+                         indent=2))
 
 
 if __name__ == "__main__":

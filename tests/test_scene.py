@@ -84,3 +84,68 @@ def test_missing_and_broken_files(tmp_path):
     broken.write_text("[model\nRe = 1\n")
     with pytest.raises(InputError, match="not valid TOML"):
         load_scene(str(broken))
+
+
+# -- [model] bending, H0 and the conflicts between model keys ---------------------------
+
+
+def test_bending_follows_the_surface_unless_set():
+    assert scene_from_dict({}).model.bending is True
+    fixed = scene_from_dict({"model": {"surface": "fixed"}})
+    assert fixed.model.bending is False
+    assert "bending" not in fixed.resolved_numerics()
+    assert not fixed.resolved_numerics()["area_penalty"]
+    assert not fixed.resolved_numerics()["area_correction"]
+    no_bending = scene_from_dict({"model": {"bending": False}, "numerics": {"preset": "paper"}})
+    assert no_bending.model.bending is False and "bending" not in no_bending.resolved_numerics()
+    assert scene_from_dict({"model": {"H0": -1.5}}).model.H0 == -1.5
+
+
+@pytest.mark.parametrize("model, numerics, words", [
+    ({"surface": "fixed", "flow": "none"}, {}, ['surface = "fixed"', 'flow = "none"']),
+    ({"surface": "fixed", "bending": True}, {}, ['surface = "fixed"', "bending = true"]),
+    ({"surface": "fixed", "H0": -2.0}, {}, ['surface = "fixed"', "H0 = -2.0"]),
+    ({"surface": "fixed", "omega_a": 1e3}, {}, ['surface = "fixed"', "omega_a = 1000.0"]),
+    ({"surface": "fixed"}, {"area_penalty": True}, ['surface = "fixed"', "area_penalty"]),
+    ({"surface": "fixed"}, {"area_correction": True}, ['surface = "fixed"', "area_correction"]),
+    ({"surface": "fixed"}, {"bending": "explicit"}, ['surface = "fixed"', "[numerics] bending"]),
+    ({"bending": False, "H0": 1.0}, {}, ["bending = false", "H0 = 1.0"]),
+    ({"bending": False, "flow": "none"}, {}, ["bending = false", 'flow = "none"']),
+    ({"bending": False}, {"bending": "implicit"}, ["bending = false", "[numerics] bending"]),
+])
+def test_conflicting_model_keys_are_named(model, numerics, words):
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"model": model, "numerics": numerics}, "conflict.toml")
+    message = str(error.value)
+    assert message.startswith("conflict.toml: [model] ")
+    for word in words:
+        assert word in message, message
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"model": {"bending": "no"}}, ["[model] bending = 'no'", "wrong type", "bool"]),
+    ({"model": {"H0": float("nan")}}, ["[model] H0 = nan", "a finite number"]),
+])
+def test_bad_bending_and_H0_values(data, words):
+    with pytest.raises(InputError) as error:
+        scene_from_dict(data, "bad.toml")
+    for word in words:
+        assert word in str(error.value), str(error.value)
+
+
+@pytest.mark.parametrize("data", [
+    {"model": {"surface": "fixed", "flow": "stokes"}, "numerics": {"preset": "paper"}},
+    {"model": {"bending": False}},
+    {"model": {"H0": -1.0}, "numerics": {"bending": "explicit"}},
+])
+def test_the_scene_as_run_loads_again(tmp_path, data):
+    """scene.toml of a run (every default filled) is itself a valid scene, reduced
+    models included: keys that do not apply are left out rather than written."""
+    from fluidsurf.solver.run_output import scene_to_toml
+
+    scene = scene_from_dict(data)
+    path = tmp_path / "scene.toml"
+    path.write_text(scene_to_toml(scene.as_dict()))
+    again = load_scene(str(path))
+    assert again.model == scene.model
+    assert again.resolved_numerics() == scene.resolved_numerics()

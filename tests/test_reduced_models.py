@@ -1,0 +1,65 @@
+"""Every scene in demos/ loads and runs; a run's provenance names its fields and terms.
+
+A reduced model builds only its unknowns: no H* without bending, no V on a fixed
+surface, only V (and H*) without flow. The counts of unknowns per vertex check that
+nothing else is allocated.
+"""
+
+import json
+import math
+
+import pytest
+from mpi4py import MPI
+
+from conftest import ROOT
+from fluidsurf.solver.run import run_scene
+from fluidsurf.solver.scene import load_scene
+
+FULL = ["viscous", "normal penalty", "inertia", "inextensibility", "bending", "area correction"]
+
+#: demo scene -> (active fields, active terms) under the converged preset.
+DEMO_SCENES = {
+    "perturbed_sphere.toml": (["V", "v", "p", "H"], FULL),
+    "killing.toml": (["V", "v", "p", "H"], FULL),
+    "fixed_sphere_stokes.toml": (["v", "p"], ["viscous", "normal penalty", "incompressibility"]),
+    "no_flow.toml": (["V", "H"], ["bending", "area penalty"]),
+    "no_bending.toml": (["V", "v", "p"], ["viscous", "normal penalty", "inertia",
+                                          "inextensibility", "area correction"]),
+    "spontaneous_curvature.toml": (["V", "v", "p", "H"], FULL[:5] + ["spontaneous curvature",
+                                                                     "area correction"]),
+    "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia",
+                                      "incompressibility"]),
+    "torus_evolving.toml": (["V", "v", "p", "H"], FULL),
+}
+UNKNOWNS_PER_VERTEX = {"V": 1, "v": 3, "p": 1, "H": 1}
+
+
+def test_every_demo_scene_is_listed():
+    assert sorted(DEMO_SCENES) == sorted(p.name for p in (ROOT / "demos").glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", sorted(DEMO_SCENES))
+def test_demo_scene_runs_and_records_its_fields_and_terms(name, tmp_path):
+    fields, terms = DEMO_SCENES[name]
+    tau = load_scene(str(ROOT / "demos" / name)).time.tau
+    scene = load_scene(str(ROOT / "demos" / name), overrides=[
+        "surface.h=0.2", f"time.t_end={2 * tau}", "output.every=1", "output.plots=false"])
+    rows = run_scene(scene, str(tmp_path), MPI.COMM_SELF, progress=False)
+    assert len(rows) == 3 and rows[-1]["step"] == 2
+    assert all(math.isfinite(rows[-1][key]) for key in ("E_N", "E_T", "area", "sigma_S"))
+    provenance = json.loads((tmp_path / "provenance.json").read_text())
+    assert provenance["status"] == "done"
+    assert provenance["active_fields"] == fields
+    assert provenance["active_terms"] == terms
+    vertices = provenance["mesh"]["vertices"]
+    assert provenance["unknowns"] == vertices * sum(UNKNOWNS_PER_VERTEX[f] for f in fields)
+    if scene.surface.kind == "torus":
+        assert provenance["mesh"]["euler_characteristic"] == 0  # genus 1
+    if "V" not in fields:
+        assert rows[-1]["E_N"] == 0.0 and rows[-1]["area"] == rows[0]["area"]
+    if "v" not in fields:
+        assert rows[-1]["E_T"] == 0.0
+    if "bending" not in terms:
+        assert rows[-1]["E_helfrich"] == 0.0
+    # The resolved numerics leave out the bending discretisation where there is none.
+    assert ("bending" in provenance["numerics"]) == ("bending" in terms)

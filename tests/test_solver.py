@@ -270,21 +270,31 @@ def test_a_run_does_not_overwrite_an_earlier_one(tmp_path):
     assert third.returncode == 0, third.stderr
 
 
-def test_no_flow_is_damped_helfrich_flow_with_decreasing_energy():
+@pytest.mark.parametrize("H0", [0.0, -1.0, 1.0])
+def test_no_flow_is_damped_helfrich_flow_with_decreasing_energy(H0):
     """flow = "none": the normal equation alone (v = p = 0), damped Helfrich flow with the
     area penalty. The mesh moves with V^m only in the next step, so V^m is paired with
     the surface S^(m+1) it produces: E_N(V^m) + E_helfrich(S^(m+1)) + penalty(S^(m+1)).
     Measured: monotone at tau = 0.01; at tau = 0.005 the first three steps raise it by
-    up to 0.13 % of its start (the explicit geometry lag), after that it only falls."""
+    up to 0.13 % of its start (the explicit geometry lag), after that it only falls.
+    With a spontaneous curvature H0 the energy is 1/(2 Be) int (H - H0)^2 and the force
+    its derived variation (forms/normal_velocity.py), through the implicit H* path."""
     scene = perturbed_scene(0.2, 0.01)
-    scene["model"] = {"flow": "none"}
+    scene["model"] = {"flow": "none", "H0": H0}
     rows = simulate(scene, t_end=1.0, every=1)
     assert np.all(rows["E_T"] == 0.0)
     energy = rows["E_N"][:-1] + rows["E_helfrich"][1:] + rows["E_area_penalty"][1:]
     increases = np.diff(energy)
     print("energy", energy[[0, 10, -1]], "largest increase", increases.max())
     assert np.all(increases <= 1e-9 * energy[0])
-    assert energy[-1] < 0.7 * energy[0]
+    # The excess over the sphere of the same area, 1/(2 Be) A0 (H_S - H0)^2, falls to
+    # a few percent of its start (measured: 3.2 % at H0 = 0, 5.0 % at H0 = -1; at H0 = 1
+    # the energy ends just below that sphere's, by 0.3 % of the initial excess: with only
+    # the area held the sphere need not be the minimiser, and H carries an O(h^2) error).
+    area0 = rows["area"][0]
+    sphere = area0 * (-2 / math.sqrt(area0 / (4 * math.pi)) - H0) ** 2 / (2 * 2.0)
+    print("excess over the sphere of equal area", (energy[-1] - sphere) / (energy[0] - sphere))
+    assert energy[-1] - sphere < 0.1 * (energy[0] - sphere)
     # Without the pressure multiplier only the penalty (omega_a = 1e3) holds the area:
     # measured up to 3.9 % off by t = 0.3, back to 0.3 % at t = 1.
     assert np.max(np.abs(rows["area"] / rows["area"][0] - 1)) < 0.05

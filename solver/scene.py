@@ -11,7 +11,7 @@
 Unknown sections and keys, wrong types and out-of-range values raise InputError
 naming the file, the key, the value and what is allowed, before any mesh is built.
 `--set section.key=value` overrides are applied first (values parsed as TOML).
-Combinations of [model] keys that contradict each other (CONFLICTS in
+Combinations of [model] keys that contradict each other (listed in
 `check_model_conflicts`) raise InputError naming both keys.
 """
 
@@ -61,6 +61,11 @@ class Model:
     flow: str = "navier-stokes"
     bending: bool | None = None
     H0: float = 0.0
+
+    @property
+    def has_bending(self) -> bool:
+        """bending resolved: unset means true on an evolving and false on a fixed surface."""
+        return self.surface == "evolving" if self.bending is None else self.bending
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,7 +169,7 @@ class Scene:
         for key, value in dataclasses.asdict(self.numerics).items():
             if key != "preset" and value is not None:
                 choices[key] = value
-        if not self.model.bending:
+        if not self.model.has_bending:
             del choices["bending"]
         choices["preset"] = self.numerics.preset
         return choices
@@ -351,9 +356,7 @@ def check_model_conflicts(model: Model, numerics: Numerics, explicit: set,
         if ("numerics", "bending") in explicit:
             conflict('surface = "fixed" with [numerics] bending set: a fixed surface has no '
                      "bending force to discretise")
-        model = dataclasses.replace(model, bending=False)
-    elif model.bending is None:
-        model = dataclasses.replace(model, bending=True)
+    model = dataclasses.replace(model, bending=model.has_bending)
     if not model.bending:
         if model.H0 != 0:
             conflict(f"bending = false with H0 = {model.H0!r}: the spontaneous curvature "

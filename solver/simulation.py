@@ -114,7 +114,7 @@ class Simulation:
         self.sphere_curvature = constant(-2.0)
         self.choices = common.Choices(
             viscous=self.numerics["viscous"],
-            bending=self.numerics["bending"] if model.bending else "none",
+            bending=self.numerics["bending"] if model.has_bending else "none",
             area_constraint=self.numerics["area_constraint"],
             area_penalty=self.numerics["area_penalty"],
             area_correction=self.numerics["area_correction"], inertia=self.numerics["inertia"],
@@ -182,7 +182,7 @@ class Simulation:
     def active_terms(self) -> list[str]:
         """The model's terms this scene compiles (provenance.json), from its fields and choices.
 
-        "spontaneous curvature" is listed when H0 != 0 (its terms are compiled with the
+        "spontaneous curvature" is listed while H0 != 0 (its terms are compiled with the
         bending force either way, H0 being a Constant).
         """
         fields, choices = self.active_fields(), self.choices
@@ -196,7 +196,7 @@ class Simulation:
         if "V" in fields:
             if choices.bending != "none":
                 terms.append("bending")
-                if self.scene.model.H0 != 0:
+                if self.parameters.H0.value != 0:
                     terms.append("spontaneous curvature")
             if choices.area_penalty:
                 terms.append("area penalty")

@@ -286,6 +286,22 @@ def test_no_flow_is_damped_helfrich_flow_with_decreasing_energy(H0):
     assert np.max(np.abs(rows["area"] / rows["area"][0] - 1)) < 0.05
 
 
+@pytest.mark.parametrize("Re", [0.1, 1.0])
+def test_no_flow_dynamics_differ_markedly_from_the_full_model(Re):
+    """The paper's Fig. 2 statement: without the tangential flow the relaxation of
+    sigma_S differs markedly, even for small Re. Measured at h = 0.2, tau = 0.01 over
+    t <= 1: at Re = 1 sigma_S(0.4) is 1.00 without flow and 3.59 with it (and without
+    flow it overshoots and rises again to 2.17 at t = 0.7); at Re = 0.1, 13.0 and 9.4."""
+    sigma = {}
+    for flow in ("none", "navier-stokes"):
+        scene = perturbed_scene(0.2, 0.01)
+        scene["model"] = {"flow": flow, "Re": Re}
+        sigma[flow] = simulate(scene, t_end=1.0, every=10)["sigma_S"]
+    difference = np.abs(sigma["none"] - sigma["navier-stokes"]) / sigma["navier-stokes"]
+    print("sigma_S none", sigma["none"], "full", sigma["navier-stokes"])
+    assert difference.max() > 0.3
+
+
 def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path):
     scene = tmp_path / "scene.toml"
     scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.25\n[time]\ntau = 0.01\n'

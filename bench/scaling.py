@@ -1,0 +1,81 @@
+"""Benchmark: step cost against problem size, on 1 and 2 ranks.
+
+For each mesh size (default: the paper's h = 6.68e-2, 4.68e-2, 3.34e-2, about 3.5k,
+7k and 14k vertices) runs bench/step_cost.py on a scene (default the perturbed
+sphere) serially and under `mpirun -n 2`, and prints one JSON object: per size and
+rank count the unknowns and the median per-step breakdown (geometry, assembly, solve,
+total, output), then the growth exponent of the serial total between consecutive
+sizes (t ~ N^p) and the 2-rank speed-up per size.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scaling.py [--h 0.0668 0.0468 0.0334]
+        [--ranks 1 2] [--steps 10] [--scene demos/killing.toml]
+
+Each run is a separate process (as a user would start it), so one size's memory and
+MUMPS state do not affect the next. On a 2-core machine the 2-rank runs use both
+cores: nothing else should run meanwhile.
+"""
+
+import argparse
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+HERE = pathlib.Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def run_step_cost(scene: str, h: float, ranks: int, steps: int, warmup: int) -> dict:
+    command = [sys.executable, str(HERE / "step_cost.py"), scene, "--set", f"surface.h={h}",
+               "--steps", str(steps), "--warmup", str(warmup)]
+    if ranks > 1:
+        command = ["mpirun", "-n", str(ranks), "--oversubscribe",
+                   *(["--allow-run-as-root"] if os.geteuid() == 0 else []), *command]
+    environment = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    result = subprocess.run(command, capture_output=True, text=True, env=environment,
+                            cwd=ROOT, check=False)
+    if result.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed:\n{result.stderr[-3000:]}")
+    output = result.stdout
+    return json.loads(output[output.index("{"):])
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default=str(ROOT / "demos" / "perturbed_sphere.toml"))
+    parser.add_argument("--h", type=float, nargs="+", default=[6.68e-2, 4.68e-2, 3.34e-2])
+    parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--warmup", type=int, default=3)
+    args = parser.parse_args()
+    runs = []
+    for h in args.h:
+        for ranks in args.ranks:
+            cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup)
+            runs.append({"h": h, "ranks": ranks, "vertices": cost["vertices"],
+                         "unknowns": cost["unknowns"], "median_ms": cost["median_ms"],
+                         "output_step_ms": cost["output_step_ms"]})
+            print(f"h = {h:g}, {ranks} rank(s): {cost['unknowns']} unknowns, "
+                  f"{cost['median_ms']['total']} ms/step", file=sys.stderr, flush=True)
+    serial = [run for run in runs if run["ranks"] == 1]
+    growth = [{"from_unknowns": a["unknowns"], "to_unknowns": b["unknowns"],
+               "exponent": math.log(b["median_ms"]["total"] / a["median_ms"]["total"])
+               / math.log(b["unknowns"] / a["unknowns"])}
+              for a, b in zip(serial, serial[1:])]
+    speedup = []
+    for run in runs:
+        if run["ranks"] > 1:
+            one = next((s for s in serial if s["h"] == run["h"]), None)
+            if one:
+                speedup.append({"h": run["h"], "ranks": run["ranks"],
+                                "speedup": one["median_ms"]["total"] / run["median_ms"]["total"]})
+    machine = cost.get("cpu"), cost.get("machine")
+    print(json.dumps({"benchmark": "step cost scaling", "scene": args.scene, "runs": runs,
+                      "serial_growth": growth, "speedup": speedup,
+                      "cpu": machine[0], "machine": machine[1]}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -381,7 +381,12 @@ class Simulation:
         tau = self.scene.time.tau
         start = time.perf_counter()
         if self.scene.model.surface == "evolving":
-            self._move_geometry(tau)
+            try:
+                self._move_geometry(tau)
+            except ValueError as error:  # the geometry module's checks: a degenerate mesh
+                raise SimulationFailure(
+                    f"step {self.step_index + 1} (t = {self.t + tau:.6g}): the moved surface "
+                    f"is degenerate ({error}); a smaller time step may help") from None
         report = self.geometry.report()
         self.parameters.A.value = area = report.area
         self.parameters.volume.value = report.volume

@@ -74,3 +74,32 @@ def test_a_fixed_surface_with_a_volume_constraint_is_refused():
 
     with pytest.raises(InputError, match="fixed.*volume"):
         scene_from_dict({"model": {"surface": "fixed", "volume": "multiplier"}})
+
+
+def test_ellipsoid_with_area_and_volume_kept_relaxes_to_a_stationary_non_spherical_shape():
+    """Both constraints on the ellipsoid (reduced volume 0.945): the Helfrich flow stops
+    at a shape that is not a sphere, where the bending force is balanced by the two
+    multipliers (the pressure's constant mode for the area, lambda for the volume), so
+    V -> 0 and lambda settles. Be = 0.5 relaxes it by t ~ 30 (measured: E_N 3.9e-2 at
+    t = 3 -> 3.9e-6 at t = 36, lambda 28.36 at t = 36 and 28.38 at t = 39, extents
+    1.639 / 1.593 / 1.685, volume within 1.5e-9)."""
+    scene = scene_from_dict({"surface": ELLIPSOID, "model": {"volume": "multiplier", "Be": 0.5},
+                             "time": {"tau": 0.02}})
+    simulation = Simulation(scene, MPI.COMM_SELF)
+    volume0, area0 = simulation.parameters.volume0.value, simulation.parameters.A0.value
+    rows = []
+    for step in range(1, 2001):
+        simulation.step()
+        if step % 50 == 0:
+            rows.append({**simulation.measures(), "lambda": simulation.volume_multiplier})
+    peak = max(row["E_N"] for row in rows)
+    late = [row for row in rows if row["t"] >= 30.0]
+    lambdas = np.array([row["lambda"] for row in late])
+    extents = [late[-1][f"extent_{axis}"] for axis in "xyz"]
+    print("E_N peak", peak, "end", late[-1]["E_N"], "lambda", lambdas[[0, -1]], "extents", extents)
+    assert late[-1]["E_N"] < 1e-3 * peak
+    assert np.ptp(lambdas) < 0.01 * abs(lambdas[-1])
+    assert max(extents) / min(extents) > 1.03                 # not a sphere
+    assert late[-1]["E_helfrich"] < rows[0]["E_helfrich"]
+    assert max(abs(row["volume"] / volume0 - 1) for row in rows) < 1e-4
+    assert max(abs(row["area"] / area0 - 1) for row in rows) < 1e-4

@@ -30,6 +30,7 @@ DEMO_SCENES = {
     "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia",
                                       "incompressibility"]),
     "torus_evolving.toml": (["V", "v", "p", "H"], FULL),
+    "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"]),
 }
 UNKNOWNS_PER_VERTEX = {"V": 1, "v": 3, "p": 1, "H": 1}
 
@@ -63,3 +64,21 @@ def test_demo_scene_runs_and_records_its_fields_and_terms(name, tmp_path):
         assert rows[-1]["E_helfrich"] == 0.0
     # The resolved numerics leave out the bending discretisation where there is none.
     assert ("bending" in provenance["numerics"]) == ("bending" in terms)
+
+
+@pytest.mark.parametrize("name", sorted(DEMO_SCENES))
+def test_demo_scene_runs_under_the_paper_preset(name, tmp_path):
+    """Every reduction works under both presets: under "paper" (explicit bending, no H*)
+    the same scene builds its fields minus H* and runs."""
+    fields = [f for f in DEMO_SCENES[name][0] if f != "H"]
+    tau = load_scene(str(ROOT / "demos" / name)).time.tau
+    scene = load_scene(str(ROOT / "demos" / name), overrides=[
+        "surface.h=0.2", f"time.t_end={2 * tau}", "output.every=1", "output.plots=false",
+        'numerics.preset="paper"'])
+    rows = run_scene(scene, str(tmp_path), MPI.COMM_SELF, progress=False)
+    assert all(math.isfinite(rows[-1][key]) for key in ("E_N", "E_T", "area", "sigma_S"))
+    provenance = json.loads((tmp_path / "provenance.json").read_text())
+    assert provenance["status"] == "done" and provenance["numerics"]["preset"] == "paper"
+    assert provenance["active_fields"] == fields
+    assert provenance["unknowns"] == provenance["mesh"]["vertices"] * sum(
+        UNKNOWNS_PER_VERTEX[f] for f in fields)

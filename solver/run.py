@@ -64,21 +64,33 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
         return row
 
     area0 = simulation.parameters.A0.value
+    adaptive = scene.time.adaptive
     if talk:
+        stepping = (f"adaptive steps from tau = {scene.time.tau:g} (tolerance "
+                    f"{scene.time.tolerance:g})" if adaptive
+                    else f"{n_steps} steps of tau = {scene.time.tau:g}")
         print(f"fluidsurf: {scene.source}: {simulation.A.getSize()[0]} unknowns "
-              f"({', '.join(simulation.fields)}), {n_steps} steps of tau = {scene.time.tau:g}, "
+              f"({', '.join(simulation.fields)}), {stepping}, "
               f"preset {simulation.numerics['preset']}, {comm.size} rank(s)", flush=True)
     row = record()
     loop_start, first_step = time.perf_counter(), simulation.step_index
+    t_end = scene.time.t_end
+
+    def finished() -> bool:
+        if adaptive:  # time-based: the last step is shortened to end at t_end
+            return simulation.t >= t_end * (1 - 1e-12)
+        return simulation.step_index >= n_steps
+
     try:
-        while simulation.step_index < n_steps:
-            simulation.step()
-            if simulation.step_index % settings.every == 0 or simulation.step_index == n_steps:
+        while not finished():
+            simulation.step(min(simulation.tau, t_end - simulation.t) if adaptive else None)
+            if simulation.step_index % settings.every == 0 or finished():
                 row = record()
                 per_step = (time.perf_counter() - loop_start) / (simulation.step_index - first_step)
+                remaining = ((t_end - simulation.t) / simulation.tau if adaptive
+                             else n_steps - simulation.step_index)
                 if talk:
-                    print(_progress_line(row, per_step, n_steps - simulation.step_index, area0),
-                          flush=True)
+                    print(_progress_line(row, per_step, int(remaining), area0), flush=True)
                 if not all(math.isfinite(row[k]) for k in ("E_N", "E_T", "area")):
                     raise SimulationFailure(f"step {simulation.step_index} (t = "
                                             f"{simulation.t:.6g}): non-finite measures")

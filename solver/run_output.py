@@ -2,7 +2,7 @@
 
     measures.csv      a row per output step (MEASURE_COLUMNS, then extras), flushed
     surface.pvd       ParaView series of the moving surface with V, v, p, H, nu
-    state.npz         the last good state (x, cells, nu, V, v, p, t, step, A0, volume0), gathered
+    state.npz         the last good state (x, cells, nu, V, v, p, t, step, A0, volume0, tau), gathered
                       on rank 0 in the input vertex numbering, written atomically
     scene.toml        the scene as run: every default filled, numerics resolved
     provenance.json   version, git commit, dolfinx/PETSc versions, mesh statistics,
@@ -204,7 +204,7 @@ class RunOutput:
         temporary = self.directory / "state.tmp.npz"
         np.savez(temporary, x=x, cells=cells, t=simulation.t, step=simulation.step_index,
                  A0=simulation.parameters.A0.value,
-                 volume0=simulation.parameters.volume0.value, **fields)
+                 volume0=simulation.parameters.volume0.value, tau=simulation.tau, **fields)
         os.replace(temporary, target)
 
     def close(self, status: str, wall_s: float, error: str | None = None):

@@ -4,7 +4,7 @@
     [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
     [model]      Re, Be, omega_t, omega_a, surface, flow, bending, H0, volume, omega_v
     [numerics]   preset = "converged" | "paper", then any single choice overridden
-    [time]       tau, t_end
+    [time]       tau, t_end, adaptive, tolerance, tau_min, tau_max
     [output]     every, pvd_every, plots, checkpoint
     [solver]     method, rtol, refactor_iterations, petsc_options
 
@@ -114,8 +114,18 @@ PRESETS = {
 
 @dataclasses.dataclass(frozen=True)
 class Time:
+    """Time stepping: uniform tau, or adaptive from tau (solver/time_step.py).
+
+    adaptive: choose each step so that the estimated local error of (V, v) stays near
+        `tolerance` relative to the velocity, within [tau_min, tau_max].
+    """
+
     tau: float = 4.9e-3
     t_end: float = 10.0
+    adaptive: bool = False
+    tolerance: float = 1e-2
+    tau_min: float = 1e-6
+    tau_max: float = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -217,6 +227,9 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("numerics", "quadrature_degree"): (lambda v: 1 <= v <= 10, "1 <= quadrature_degree <= 10"),
     ("time", "tau"): (lambda v: v > 0, "tau > 0"),
     ("time", "t_end"): (lambda v: v > 0, "t_end > 0"),
+    ("time", "tolerance"): (lambda v: 0 < v < 1, "0 < tolerance < 1"),
+    ("time", "tau_min"): (lambda v: v > 0, "tau_min > 0"),
+    ("time", "tau_max"): (lambda v: v > 0, "tau_max > 0"),
     ("output", "every"): (lambda v: v >= 1, "every >= 1"),
     ("output", "pvd_every"): (lambda v: v >= 0, "pvd_every >= 0"),
     ("solver", "method"): (lambda v: v in ("direct", "lagged-lu", "petsc"),
@@ -319,6 +332,10 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
         if not path.is_absolute():
             data["surface"]["path"] = str((pathlib.Path(source).parent / path).resolve())
     sections = {name: _section(source, name, data.get(name, {})) for name in SECTIONS}
+    timing = sections["time"]
+    if timing.adaptive and not timing.tau_min <= timing.tau <= timing.tau_max:
+        raise InputError(f"{source}: [time] adaptive stepping starts at tau = {timing.tau!r}, "
+                         f"outside [tau_min, tau_max] = [{timing.tau_min!r}, {timing.tau_max!r}]")
     explicit = {(name, key) for name, table in data.items() for key in table}
     model = check_model_conflicts(sections["model"], sections["numerics"], explicit, source)
     return Scene(**{**sections, "model": model}, source=source)

@@ -35,6 +35,7 @@ from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
 from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.surfaces import Surface, create_surface
+from fluidsurf.solver.time_step import StepSizeController
 
 
 class SimulationFailure(RuntimeError):
@@ -136,6 +137,12 @@ class Simulation:
         self.volume_multiplier = 0.0
 
         self._build_system()
+        self.tau = scene.time.tau  # the next step's size (adaptive stepping changes it)
+        self.controller = None
+        if scene.time.adaptive:
+            self.controller = StepSizeController(scene.time.tolerance, scene.time.tau_min,
+                                                 scene.time.tau_max)
+            self.controller.start(self._velocity_state())
         self.times = StepTimes()
         self.last_stats = None
 
@@ -173,6 +180,11 @@ class Simulation:
         self.t, self.step_index = float(arrays["t"]), int(arrays["step"])
         self.parameters.A0.value = float(arrays["A0"])
         self.parameters.volume0.value = float(arrays["volume0"])
+        if self.controller is not None:
+            # Continue with the step size the run had reached; the error estimate's
+            # history starts again from the restored state.
+            self.tau = float(state["tau"]) if "tau" in state else self.tau
+            self.controller.start(self._velocity_state())
         self._update_geometry_coefficients()
 
     # -- forms and the block system ------------------------------------------------
@@ -376,9 +388,16 @@ class Simulation:
 
     # -- one step -------------------------------------------------------------------
 
-    def step(self):
-        """Advance from t^(m-1) to t^m; raises SimulationFailure naming step and time."""
-        tau = self.scene.time.tau
+    def _velocity_state(self) -> list:
+        """[V, v] at the vertices: what the step-size controller watches."""
+        n = self.geometry.n_local
+        return [self.V.x.array[:n].copy(), self.v.x.array[: 3 * n].reshape(-1, 3).copy()]
+
+    def step(self, tau: float | None = None):
+        """Advance from t^(m-1) to t^m = t^(m-1) + tau (default: self.tau, which adaptive
+        stepping updates after each step); raises SimulationFailure naming step and time."""
+        tau = self.tau if tau is None else tau
+        self.parameters.tau.value = tau
         start = time.perf_counter()
         if self.scene.model.surface == "evolving":
             try:
@@ -419,6 +438,9 @@ class Simulation:
         self.times.assembly += assembled - geometry_done
         self.times.solve += solved - assembled
         self.t, self.step_index = t_next, step_number
+        if self.controller is not None:
+            self.tau = self.controller.next_step(self._velocity_state(), tau,
+                                                 self.geometry.l2_norm)
 
     # -- measures ---------------------------------------------------------------------
 
@@ -452,6 +474,7 @@ class Simulation:
             "extent_z": high[2] - low[2],
             "L_x": values["L_x"], "L_y": values["L_y"], "L_z": values["L_z"],
             "normal_drift_deg": drift,
+            "tau": self.tau,
             "ksp_its": self.last_stats.iterations if self.last_stats else 0,
             "factorizations": self.solver.total.factorizations,
             "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),

@@ -188,7 +188,9 @@ def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.
         for run in runs[(preset, solver)]:
             if benchmark == "killing":
                 error = float(run["data"]["div_error"][-1])
-            elif run is reference:
+            elif run["h"] == reference["h"]:
+                # At the reference's own level the difference is only the preset's or
+                # the solver's (lagged-lu: 5e-11), not a discretisation error.
                 continue
             else:
                 error = transient_error(run, reference)["E_N"]

@@ -3,11 +3,17 @@
 Methods (scene [solver] method):
     direct     MUMPS LU of every step's matrix (robust reference, slow).
     lagged-lu  GMRES on the current matrix, right-preconditioned by a MUMPS LU of an
-               earlier step's matrix; refactorised when GMRES needs more than
-               `refactor_iterations` iterations or fails. The matrix changes slowly
-               from step to step, so one factorisation serves many steps; rtol is on
-               the unpreconditioned residual, so the answer matches the direct solve
-               to that tolerance.
+               earlier step's matrix; when GMRES does not converge within
+               `refactor_iterations`, the step is solved again with a fresh
+               factorisation, and the next 1, 2, 4, ... (at most MAX_BACKOFF) steps are
+               factorised afresh before lagging is tried again; a lagged solve that
+               converges but needs more than half of `refactor_iterations` refreshes
+               the factorisation at the next step. Where the matrix
+               changes slowly (the Killing benchmark's steady rotation) one
+               factorisation serves many steps at 2 iterations each; in a fast transient
+               (the perturbed sphere's first peak, 20-26 iterations) it falls back to
+               a factorisation per step. rtol is on the unpreconditioned residual, so
+               the answer matches the direct solve to that tolerance.
     petsc      only the scene's `petsc_options` (prefix-free), for experiments.
 """
 
@@ -32,6 +38,8 @@ class SolveStats:
 
 
 _solver_numbers = itertools.count()
+#: lagged-lu: the longest run of fresh factorisations between two attempts to lag.
+MAX_BACKOFF = 32
 
 
 class VertexInterleaving:
@@ -90,7 +98,7 @@ class MonolithicSolver:
     """
 
     def __init__(self, A: PETSc.Mat, method: str = "lagged-lu", rtol: float = 1e-10,
-                 refactor_iterations: int = 30, petsc_options: dict | None = None,
+                 refactor_iterations: int = 4, petsc_options: dict | None = None,
                  prefix: str | None = None):
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
@@ -120,36 +128,59 @@ class MonolithicSolver:
         ksp.setFromOptions()
         self.ksp = ksp
         self._factored = False
+        self._direct_steps_left = 0   # lagged-lu: steps to factorise before lagging again
+        self._backoff = 1
 
     def _solve_once(self, b, x):
         self.ksp.solve(b, x)
         return self.ksp.getConvergedReason(), self.ksp.getIterationNumber()
 
-    def solve(self, b: PETSc.Vec, x: PETSc.Vec) -> SolveStats:
-        """Solve A x = b (x holds the initial guess); raises SolverFailure."""
+    def solve(self, b: PETSc.Vec, x: PETSc.Vec, same_matrix: bool = False) -> SolveStats:
+        """Solve A x = b (x holds the initial guess); raises SolverFailure.
+
+        same_matrix: A has not changed since the last solve (a second right-hand side
+        in the same step), so lagged-lu neither refactorises nor counts an attempt.
+        """
         stats = SolveStats()
         pc = self.ksp.getPC()
         if self.method == "lagged-lu":
-            refactor = not self._factored
-            pc.setReusePreconditioner(not refactor)
-            if refactor:
+            lagging = self._factored and (same_matrix or self._direct_steps_left == 0)
+            pc.setReusePreconditioner(lagging)
+            if not lagging:
                 stats.factorizations += 1
+                self._direct_steps_left = max(self._direct_steps_left - 1, 0)
             guess = x.copy()
+            # A lagged attempt stops at refactor_iterations: past that a fresh
+            # factorisation is cheaper than more iterations.
+            self.ksp.setTolerances(max_it=self.refactor_iterations if lagging else 50)
             reason, its = self._solve_once(b, x)
             stats.iterations += its
-            if (reason <= 0 or its > self.refactor_iterations) and not refactor:
-                # The lagged factorisation no longer fits: refactorise and solve again.
-                pc.setReusePreconditioner(False)
-                stats.factorizations += 1
-                guess.copy(x)
-                reason, its = self._solve_once(b, x)
-                stats.iterations += its
+            if lagging and not same_matrix:
+                if reason <= 0:
+                    # The lagged factorisation no longer fits: refactorise and solve again,
+                    # and factorise afresh for the next `backoff` steps before trying to
+                    # lag again (doubling while it keeps failing: in a fast transient
+                    # the matrix changes too much from step to step to be worth it).
+                    pc.setReusePreconditioner(False)
+                    self.ksp.setTolerances(max_it=50)
+                    stats.factorizations += 1
+                    guess.copy(x)
+                    reason, its = self._solve_once(b, x)
+                    stats.iterations += its
+                    self._direct_steps_left = self._backoff
+                    self._backoff = min(2 * self._backoff, MAX_BACKOFF)
+                elif its > self.refactor_iterations // 2:
+                    # Converged, but the factorisation is going stale: its iterations
+                    # are about to cost more than a fresh one. Refresh it next step.
+                    self._direct_steps_left = 1
+                else:
+                    self._backoff = 1
             self._factored = True
             guess.destroy()
         else:
             reason, its = self._solve_once(b, x)
             stats.iterations += max(its, 1)
-            stats.factorizations += 1
+            stats.factorizations += 0 if same_matrix else 1
         stats.reason = reason
         self.total.iterations += stats.iterations
         self.total.factorizations += stats.factorizations

@@ -147,7 +147,7 @@ class Solver:
 
     method: str = "direct"
     rtol: float = 1e-10
-    refactor_iterations: int = 30
+    refactor_iterations: int = 4
     petsc_options: dict = dataclasses.field(default_factory=dict)
 
 

@@ -372,7 +372,7 @@ class Simulation:
             c, z = self._volume_c, self._volume_z
             interleaving.to_interleaved(self.volume_vector, c)
             z.set(0.0)
-            stats = self.solver.solve(c, z)
+            stats = self.solver.solve(c, z, same_matrix=True)
             self.last_stats.iterations += stats.iterations
             tau = self.parameters.tau.value
             r = (self.parameters.volume0.value - self.parameters.volume.value) / tau

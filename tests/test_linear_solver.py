@@ -1,0 +1,67 @@
+"""The lagged-LU solver: one factorisation while the matrix changes slowly, fresh ones
+(with back-off) when it does not, and always the direct solve's answer to rtol."""
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from fluidsurf.solver.linear_solver import MonolithicSolver
+
+
+def matrix(n: int, theta: float) -> PETSc.Mat:
+    """A nonsymmetric tridiagonal matrix, diagonal 4, off-diagonals 1.9 cos/sin theta:
+    weakly diagonally dominant, so a preconditioner from another theta does not fit."""
+    A = PETSc.Mat().createAIJ([n, n], nnz=3, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        A.setValue(i, i, 4.0)
+        if i > 0:
+            A.setValue(i, i - 1, -1.9 * np.cos(theta))
+        if i < n - 1:
+            A.setValue(i, i + 1, 1.9 * np.sin(theta))
+    A.assemble()
+    return A
+
+
+def solve_sequence(shifts, method):
+    n = 200
+    A = matrix(n, shifts[0])
+    solver = MonolithicSolver(A, method, rtol=1e-12, refactor_iterations=8)
+    b = A.createVecLeft()
+    b.setArray(np.sin(np.arange(n)))
+    solutions, factorizations, iterations = [], [], []
+    for shift in shifts:
+        matrix(n, shift).copy(A, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        x = A.createVecRight()
+        stats = solver.solve(b, x)
+        solutions.append(x.array.copy())
+        factorizations.append(stats.factorizations)
+        iterations.append(stats.iterations)
+    return solutions, factorizations, iterations
+
+
+def test_slow_changes_reuse_one_factorisation_and_match_the_direct_solve():
+    shifts = [0.3 + 1e-4 * k for k in range(10)]
+    lagged, factorizations, iterations = solve_sequence(shifts, "lagged-lu")
+    direct, _, _ = solve_sequence(shifts, "direct")
+    print("iterations per step", iterations)
+    assert factorizations == [1] + [0] * 9
+    assert max(iterations[1:]) < 8  # below refactor_iterations: measured 3-4
+    for a, b in zip(lagged, direct):
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+def test_fast_changes_fall_back_to_fresh_factorisations_with_back_off():
+    """Each step turns the off-diagonals by a radian: a lagged LU never fits within 8
+    iterations. After each failed attempt the next 1, 2, 4, ... steps are factorised
+    afresh."""
+    shifts = [float(k) for k in range(12)]
+    lagged, factorizations, iterations = solve_sequence(shifts, "lagged-lu")
+    direct, _, _ = solve_sequence(shifts, "direct")
+    print("iterations per step", iterations)
+    # Failed attempts (8 lagged iterations, then the fresh factorisation's) at steps 1,
+    # 3, 6 and 11; fresh factorisations in between: 2 (back-off 1), 4-5 (2), 7-10 (4).
+    attempts = [k for k, its in enumerate(iterations) if its > 8]
+    assert attempts == [1, 3, 6, 11]
+    assert factorizations == [1] * 12
+    for a, b in zip(lagged, direct):
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)

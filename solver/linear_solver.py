@@ -127,13 +127,24 @@ class MonolithicSolver:
             options[f"{prefix}{key}"] = value
         ksp.setFromOptions()
         self.ksp = ksp
+        self._fresh_ksp = None
+        if method == "lagged-lu":
+            # Steps with a fresh factorisation solve exactly with it: a preonly KSP on
+            # the same PC, which saves GMRES's residuals and matrix products (30-50 ms
+            # a step at the paper's resolution).
+            fresh = PETSc.KSP().create(A.getComm())
+            fresh.setType("preonly")
+            fresh.setPC(pc)
+            fresh.setOperators(A)
+            self._fresh_ksp = fresh
         self._factored = False
         self._direct_steps_left = 0   # lagged-lu: steps to factorise before lagging again
         self._backoff = 1
 
-    def _solve_once(self, b, x):
-        self.ksp.solve(b, x)
-        return self.ksp.getConvergedReason(), self.ksp.getIterationNumber()
+    def _solve_once(self, b, x, ksp=None):
+        ksp = ksp or self.ksp
+        ksp.solve(b, x)
+        return ksp.getConvergedReason(), max(ksp.getIterationNumber(), 1)
 
     def solve(self, b: PETSc.Vec, x: PETSc.Vec, same_matrix: bool = False) -> SolveStats:
         """Solve A x = b (x holds the initial guess); raises SolverFailure.
@@ -152,8 +163,8 @@ class MonolithicSolver:
             guess = x.copy()
             # A lagged attempt stops at refactor_iterations: past that a fresh
             # factorisation is cheaper than more iterations.
-            self.ksp.setTolerances(max_it=self.refactor_iterations if lagging else 50)
-            reason, its = self._solve_once(b, x)
+            self.ksp.setTolerances(max_it=self.refactor_iterations)
+            reason, its = self._solve_once(b, x, None if lagging else self._fresh_ksp)
             stats.iterations += its
             if lagging and not same_matrix:
                 if reason <= 0:
@@ -162,10 +173,9 @@ class MonolithicSolver:
                     # lag again (doubling while it keeps failing: in a fast transient
                     # the matrix changes too much from step to step to be worth it).
                     pc.setReusePreconditioner(False)
-                    self.ksp.setTolerances(max_it=50)
                     stats.factorizations += 1
                     guess.copy(x)
-                    reason, its = self._solve_once(b, x)
+                    reason, its = self._solve_once(b, x, self._fresh_ksp)
                     stats.iterations += its
                     self._direct_steps_left = self._backoff
                     self._backoff = min(2 * self._backoff, MAX_BACKOFF)

@@ -71,9 +71,9 @@ class Parameters:
     omega_a: object   # area penalty
     A0: object        # initial area
     A: object         # current area
-    omega_v: object = None   # enclosed-volume penalty (forms/volume.py)
-    volume0: object = None   # initial enclosed volume
-    volume: object = None    # current enclosed volume
+    omega_v: object   # enclosed-volume penalty (forms/volume.py)
+    volume0: object   # initial enclosed volume
+    volume: object    # current enclosed volume
 
 
 @dataclasses.dataclass(frozen=True)

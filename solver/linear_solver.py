@@ -118,7 +118,9 @@ class MonolithicSolver:
             ksp.setGMRESRestart(200)
             ksp.setPCSide(PETSc.PC.Side.RIGHT)
             ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
-            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=4 * refactor_iterations + 50)
+            # A lagged attempt stops at refactor_iterations: past that a fresh
+            # factorisation is cheaper than more iterations.
+            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=refactor_iterations)
             ksp.setInitialGuessNonzero(True)
             pc.setType("lu")
             pc.setFactorSolverType("mumps")
@@ -160,13 +162,11 @@ class MonolithicSolver:
             if not lagging:
                 stats.factorizations += 1
                 self._direct_steps_left = max(self._direct_steps_left - 1, 0)
-            guess = x.copy()
-            # A lagged attempt stops at refactor_iterations: past that a fresh
-            # factorisation is cheaper than more iterations.
-            self.ksp.setTolerances(max_it=self.refactor_iterations)
+            attempt = lagging and not same_matrix
+            guess = x.copy() if attempt else None  # for a retry after a failed attempt
             reason, its = self._solve_once(b, x, None if lagging else self._fresh_ksp)
             stats.iterations += its
-            if lagging and not same_matrix:
+            if attempt:
                 if reason <= 0:
                     # The lagged factorisation no longer fits: refactorise and solve again,
                     # and factorise afresh for the next `backoff` steps before trying to
@@ -185,11 +185,11 @@ class MonolithicSolver:
                     self._direct_steps_left = 1
                 else:
                     self._backoff = 1
+                guess.destroy()
             self._factored = True
-            guess.destroy()
         else:
             reason, its = self._solve_once(b, x)
-            stats.iterations += max(its, 1)
+            stats.iterations += its
             stats.factorizations += 0 if same_matrix else 1
         stats.reason = reason
         self.total.iterations += stats.iterations

@@ -126,6 +126,7 @@ class Simulation:
 
         # State at t = 0.
         self.normals = self.surface.normals.copy()
+        self._previous_normals = np.empty_like(self.normals)  # nu^(m-1) during a move
         self.t, self.step_index = 0.0, 0
         self._update_geometry_coefficients()
         self.v_old.x.array[:] = initial_tangential_velocity(
@@ -278,6 +279,11 @@ class Simulation:
                 ufl.TestFunction(self.vector_space),
                 math.copysign(1.0, orientation) * cell_normal, dx))
             self.volume_vector = create_vector_block(self.maps)
+            # Work arrays, allocated once: int phi_i n_h per vertex and component, and
+            # the block-layout arrays of c (zero outside the V block).
+            self._volume_variation_values = fem.Function(self.vector_space)
+            self._volume_blocks = [np.zeros((m.size_local + m.num_ghosts) * bs)
+                                   for m, bs in self.maps]
         solver = self.scene.solver
         self._assemble()  # the interleaved copy takes the assembled nonzero pattern
         self.interleaving = VertexInterleaving(
@@ -298,13 +304,14 @@ class Simulation:
             self._assemble_volume_vector()
 
     def _assemble_volume_vector(self):
-        variation = fem.assemble_vector(self.volume_variation)
+        variation = self._volume_variation_values.x
+        variation.array[:] = 0.0
+        fem.assemble_vector(variation.array, self.volume_variation)
         variation.scatter_reverse(la.ScatterMode.add)
         n = self.geometry.n_owned
-        c = np.sum(variation.array[: 3 * n].reshape(-1, 3) * self.normals[:n], axis=1)
-        blocks = [np.zeros((m.size_local + m.num_ghosts) * bs) for m, bs in self.maps]
-        blocks[self.fields.index("V")][:n] = c
-        scatter_local_vectors(self.volume_vector, blocks, self.maps)
+        self._volume_blocks[self.fields.index("V")][:n] = np.einsum(
+            "ij,ij->i", variation.array[: 3 * n].reshape(-1, 3), self.normals[:n])
+        scatter_local_vectors(self.volume_vector, self._volume_blocks, self.maps)
 
     def _assemble_block_vector(self, vector, forms):
         with vector.localForm() as local:
@@ -325,7 +332,7 @@ class Simulation:
 
     def _initial_guess(self):
         """The last step's solution as the initial guess of the block vector."""
-        blocks = [function.x.array[: (m.size_local + m.num_ghosts) * bs].copy()
+        blocks = [function.x.array[: (m.size_local + m.num_ghosts) * bs]
                   for function, (m, bs) in zip(self.solution_functions, self.maps)]
         scatter_local_vectors(self.x, blocks, self.maps)
         self.x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
@@ -344,10 +351,10 @@ class Simulation:
     def _move_geometry(self, tau: float):
         velocity = self.V_old.x.array[: self.geometry.n_local]
         if self.numerics["normal"] == "evolved":
-            previous_normals = self.normals.copy()
+            np.copyto(self._previous_normals, self.normals)
             # grad_S V^(m-1) lives on S^(m-1): update nu before moving the vertices.
             self.geometry.update_normals_inplace(self.normals, velocity, tau)
-            self.geometry.move_vertices(velocity, previous_normals, tau)
+            self.geometry.move_vertices(velocity, self._previous_normals, tau)
         else:
             self.geometry.move_vertices(velocity, self.normals, tau)
             self.normals[:] = (self.geometry.fitted_normals() if self.numerics["normal"] == "mesh-fit"
@@ -389,9 +396,9 @@ class Simulation:
     # -- one step -------------------------------------------------------------------
 
     def _velocity_state(self) -> list:
-        """[V, v] at the vertices: what the step-size controller watches."""
+        """[V, v] at the vertices (views; the step-size controller keeps copies)."""
         n = self.geometry.n_local
-        return [self.V.x.array[:n].copy(), self.v.x.array[: 3 * n].reshape(-1, 3).copy()]
+        return [self.V.x.array[:n], self.v.x.array[: 3 * n].reshape(-1, 3)]
 
     def step(self, tau: float | None = None):
         """Advance from t^(m-1) to t^m = t^(m-1) + tau (default: self.tau, which adaptive
@@ -406,9 +413,8 @@ class Simulation:
                 raise SimulationFailure(
                     f"step {self.step_index + 1} (t = {self.t + tau:.6g}): the moved surface "
                     f"is degenerate ({error}); a smaller time step may help") from None
-        report = self.geometry.report()
-        self.parameters.A.value = area = report.area
-        self.parameters.volume.value = report.volume
+        area, self.parameters.volume.value = self.geometry.area_and_volume()
+        self.parameters.A.value = area
         self.sphere_curvature.value = -2.0 / math.sqrt(area / (4 * math.pi))
         geometry_done = time.perf_counter()
         self._assemble()

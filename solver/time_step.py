@@ -60,12 +60,12 @@ class StepSizeController:
         self._peaks = [max(peak, size) for peak, size in zip(self._peaks, sizes)]
         next_tau = tau
         if self._previous_tau is not None and self._before is not None:
-            ratio = self._previous_tau
+            previous_tau = self._previous_tau
             ratios = []
             for u, previous, before, size, peak in zip(components, self._previous,
                                                        self._before, sizes, self._peaks):
-                predicted = previous + tau / ratio * (previous - before)
-                error = tau / (tau + ratio) * norm(u - predicted)
+                predicted = previous + tau / previous_tau * (previous - before)
+                error = tau / (tau + previous_tau) * norm(u - predicted)
                 scale = self.tolerance * max(size, FLOOR_FRACTION * peak)
                 if scale > 0:
                     ratios.append(error / scale)

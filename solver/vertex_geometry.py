@@ -221,6 +221,12 @@ class VertexGeometry:
             h_max=float(h_max), h_mean=float(sums[2] / sums[3]),
             min_quality=float(min_quality))
 
+    def area_and_volume(self) -> tuple[float, float]:
+        """Area and enclosed volume of the surface (global; one reduction, per step)."""
+        local = geometry.measure_mesh(self.x, self.owned_cells)
+        area, volume = self.comm.allreduce(np.array([local.area, local.volume]), op=MPI.SUM)
+        return float(area), float(volume)
+
     def l2_norm(self, values: np.ndarray) -> float:
         """Mass-lumped L2 norm sqrt(sum_i m_i |values_i|^2) over the owned vertices."""
         values = np.asarray(values)[: self.n_owned]

@@ -8,7 +8,7 @@ total, output), then the growth exponent of the serial total between consecutive
 sizes (t ~ N^p) and the 2-rank speed-up per size.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scaling.py [--h 0.0668 0.0468 0.0334]
-        [--ranks 1 2] [--steps 10] [--scene demos/killing.toml]
+        [--ranks 1 2] [--steps 10] [--scene demos/killing.toml] [--set solver.method='"direct"']
 
 Each run is a separate process (as a user would start it), so one size's memory and
 MUMPS state do not affect the next. On a 2-core machine the 2-rank runs use both
@@ -27,8 +27,10 @@ HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def run_step_cost(scene: str, h: float, ranks: int, steps: int, warmup: int) -> dict:
+def run_step_cost(scene: str, h: float, ranks: int, steps: int, warmup: int,
+                  overrides: list[str]) -> dict:
     command = [sys.executable, str(HERE / "step_cost.py"), scene, "--set", f"surface.h={h}",
+               *(arg for override in overrides for arg in ("--set", override)),
                "--steps", str(steps), "--warmup", str(warmup)]
     if ranks > 1:
         command = ["mpirun", "-n", str(ranks), "--oversubscribe",
@@ -49,11 +51,13 @@ def main():
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        help="scene override for every run, e.g. solver.method='\"direct\"'")
     args = parser.parse_args()
     runs = []
     for h in args.h:
         for ranks in args.ranks:
-            cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup)
+            cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup, args.overrides)
             runs.append({"h": h, "ranks": ranks, "vertices": cost["vertices"],
                          "unknowns": cost["unknowns"], "median_ms": cost["median_ms"],
                          "output_step_ms": cost["output_step_ms"]})
@@ -72,7 +76,8 @@ def main():
                 speedup.append({"h": run["h"], "ranks": run["ranks"],
                                 "speedup": one["median_ms"]["total"] / run["median_ms"]["total"]})
     machine = cost.get("cpu"), cost.get("machine")
-    print(json.dumps({"benchmark": "step cost scaling", "scene": args.scene, "runs": runs,
+    print(json.dumps({"benchmark": "step cost scaling", "scene": args.scene,
+                      "overrides": args.overrides, "solver": cost.get("solver"), "runs": runs,
                       "serial_growth": growth, "speedup": speedup,
                       "cpu": machine[0], "machine": machine[1]}, indent=2))
 

@@ -4,9 +4,11 @@ Runs `--steps` steps of the scene (after `--warmup` steps that are not timed: JI
 first factorisation), and prints one JSON object with median per-step times in ms
 (geometry, assembly, solve, total), the cost of one output step (measures and the
 gathered checkpoint, paid every `output.every` steps), the problem size, the solver
-method and the machine.
+method and the machine. --restart starts from a state a run of the same scene wrote,
+to time a late phase (the Killing benchmark's steady rotation) instead of the start.
 
     .venv/bin/python bench/step_cost.py demos/perturbed_sphere.toml [--set solver.method=direct]
+        [--restart runs/killing/state.npz]
     mpirun -n 2 .venv/bin/python bench/step_cost.py demos/perturbed_sphere.toml
 """
 
@@ -35,6 +37,7 @@ def measure_step_cost(simulation: Simulation, steps: int = 20, warmup: int = 3) 
     from fluidsurf.solver.surface_report import gather_vertex_data
 
     comm = simulation.comm
+    start_time = simulation.t
     for _ in range(warmup):
         simulation.step()
     samples = {"geometry": [], "assembly": [], "solve": [], "total": []}
@@ -60,7 +63,7 @@ def measure_step_cost(simulation: Simulation, steps: int = 20, warmup: int = 3) 
         output_samples.append(time.perf_counter() - start)
     report = simulation.geometry.report()
     return {
-        "vertices": report.vertices, "unknowns": int(simulation.A.getSize()[0]),
+        "start_time": start_time, "vertices": report.vertices, "unknowns": int(simulation.A.getSize()[0]),
         "fields": simulation.fields, "terms": simulation.active_terms(),
         "solver": simulation.scene.solver.method, "steps_timed": steps,
         "median_ms": {k: round(1e3 * float(np.median(v)), 2) for k, v in samples.items()},
@@ -82,13 +85,18 @@ def main():
     parser.add_argument("--set", dest="overrides", action="append", default=[])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--restart", default=None, help="state.npz to start from")
     args = parser.parse_args()
     comm = MPI.COMM_WORLD
     simulation = Simulation(load_scene(args.scene, args.overrides), comm)
+    if args.restart:
+        simulation.restore(args.restart)
     cost = measure_step_cost(simulation, args.steps, args.warmup)
     if comm.rank == 0:
         print(json.dumps({"benchmark": "time step", "scene": args.scene,
-                          "overrides": args.overrides, "ranks": comm.size, **cost, **machine()},
+                          "overrides": args.overrides, "restart": args.restart,
+                          "start_time": round(cost.pop("start_time"), 6), "ranks": comm.size,
+                          **cost, **machine()},
                          indent=2))
 
 

@@ -391,3 +391,25 @@ def check_surface(x: npt.ArrayLike, cells: npt.ArrayLike) -> SurfaceCheck:
     (inward surfaces are not rejected).
     """
     return _g.check_surface(_coords(x), _cells(cells))
+
+
+# -- cell-matrix scatter (assembly's inner loop) ---------------------------------------------
+
+
+def add_cell_matrices(kernel: int, x: npt.ArrayLike, cell_nodes: npt.ArrayLike,
+                      coefficients: npt.ArrayLike, constants: npt.ArrayLike,
+                      positions: np.ndarray, values: np.ndarray) -> None:
+    """``values[positions[c, k]] += A_c[k]`` for every cell ``c``: a matrix assembly into
+    the value array of a CSR matrix whose pattern is fixed (C++ ``add_cell_matrices``).
+
+    ``kernel`` is the address of a UFCx cell kernel (FFCx's ``tabulate_tensor_float64``)
+    that adds the row-major element matrix of one cell from its packed coefficients
+    (``coefficients[c]``, shape ``(n_cells, n_w)``), the ``constants`` and the coordinates
+    of its nodes ``x[cell_nodes[c]]``. ``positions`` (int32, ``(n_cells, entries)``) and
+    ``values`` (float64, written in place) are not coerced. Indices outside ``x`` or
+    ``values`` raise ``ValueError`` before anything is added.
+    """
+    _g.add_cell_matrices(int(kernel), _coords(x), _cells(cell_nodes),
+                         np.ascontiguousarray(coefficients, dtype=np.float64),
+                         np.ascontiguousarray(constants, dtype=np.float64).ravel(),
+                         positions, values)

@@ -2,6 +2,7 @@
 // Arrays are checked here (dtype, shape, C-contiguity, writeability) and mapped onto the
 // numpy buffers without copying; shape/dtype errors and C++ exceptions become ValueError.
 // Docs, defaults and coercion live in fluidsurf/geometry.py.
+#include "fluidsurf/cell_matrices.h"
 #include "fluidsurf/geometry.h"
 
 #include <pybind11/eigen.h>
@@ -69,6 +70,20 @@ template <typename M>
 Eigen::Map<M> wmap(py::array& a) {
   return Eigen::Map<M>(static_cast<typename M::Scalar*>(a.mutable_data()), a.shape(0),
                        M::ColsAtCompileTime == 1 ? 1 : M::ColsAtCompileTime);
+}
+
+/// A C-contiguous 2-D array of dtype T and any width (0 included), as a row-major map.
+template <typename T>
+Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> in_table(
+    const py::object& o, const char* name, const char* dtype, const char* shape) {
+  if (!py::isinstance<py::array_t<T>>(o) || py::reinterpret_borrow<py::array>(o).ndim() != 2)
+    throw py::value_error(std::string(name) + " must be a " + dtype + " array of shape " +
+                          shape + ", got " + describe(o));
+  const auto a = py::reinterpret_borrow<py::array>(o);
+  if (!(a.flags() & py::array::c_style))
+    throw py::value_error(std::string(name) + " must be C-contiguous, got a strided " +
+                          describe(a) + " array");
+  return {static_cast<const T*>(a.data()), a.shape(0), a.shape(1)};
 }
 
 // Argument readers: (object, name, rows or -1). The Map views the numpy buffer, which the
@@ -320,4 +335,22 @@ PYBIND11_MODULE(_geometry, m) {
           return check_surface(in_x3(x, "x", -1), in_cells(cells));
         },
         py::arg("x"), py::arg("cells"), "validate a closed oriented surface");
+
+  m.def("add_cell_matrices",
+        [](std::uintptr_t kernel, const py::object& x, const py::object& cell_nodes,
+           const py::object& coefficients, const py::object& constants,
+           const py::object& positions, const py::object& values) {
+          auto xm = in_x3(x, "x", -1, "(n_nodes, 3)");
+          auto target = check<double>(values, "values", "float64", "(nnz,)", -1, 0, true);
+          add_cell_matrices(reinterpret_cast<CellKernel>(kernel), xm, in_cells(cell_nodes),
+                            in_table<double>(coefficients, "coefficients", "float64",
+                                             "(n_cells, n_w)"),
+                            in_vec(constants, "constants", -1),
+                            in_table<std::int32_t>(positions, "positions", "int32",
+                                                   "(n_cells, entries)"),
+                            wmap<VectorXd>(target));
+        },
+        py::arg("kernel"), py::arg("x"), py::arg("cell_nodes"), py::arg("coefficients"),
+        py::arg("constants"), py::arg("positions"), py::arg("values"),
+        "values[positions[c, k]] += A_c[k] for every cell c (UFCx kernel address)");
 }

@@ -72,6 +72,16 @@ class VertexInterleaving:
         # equal but separate column IS, and copy a fresh submatrix's values each step.
         self.columns = self.rows.duplicate()
         self.matrix = A.createSubMatrix(self.rows, self.columns)
+        # Serial: a CSR matrix on arrays of our own, so that values (the CSR value array)
+        # can be assembled into directly (solver/cell_assembly.py). None in parallel.
+        self.values = None
+        if A.getComm().getSize() == 1:
+            indptr, indices, values = self.matrix.getValuesCSR()
+            self.matrix.destroy()
+            self.matrix = PETSc.Mat().createAIJWithArrays(
+                A.getSize(), (indptr, indices, values), comm=PETSc.COMM_SELF)
+            self.matrix.assemble()
+            self.values = values
         self.rhs, self.solution = self.matrix.createVecs()
 
     def update_matrix(self, A: PETSc.Mat) -> None:

@@ -32,6 +32,7 @@ from fluidsurf.forms.normal_velocity import normal_velocity_row
 from fluidsurf.forms.pressure import pressure_row
 from fluidsurf.forms.tangential_velocity import tangential_velocity_row
 from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
+from fluidsurf.solver.cell_assembly import InterleavedCellAssembler
 from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.surfaces import Surface, create_surface
@@ -83,12 +84,18 @@ class StepTimes:
 
 
 class Simulation:
-    """State, forms and solver of one scene; `step()` advances by tau."""
+    """State, forms and solver of one scene; `step()` advances by tau.
+
+    cell_assembly: in serial, assemble the matrix straight into the interleaved CSR
+        matrix (solver/cell_assembly.py); False uses dolfinx's block assembly and a copy,
+        as in parallel (the two agree to rounding, tests/test_cell_assembly.py).
+    """
 
     def __init__(self, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD,
-                 surface: Surface | None = None):
+                 surface: Surface | None = None, cell_assembly: bool = True):
         self.scene = scene
         self.comm = comm
+        self.cell_assembly = cell_assembly
         self.numerics = scene.resolved_numerics()
         self.surface = surface or create_surface(scene.surface, comm)
         self.geometry = self.surface.vertex_geometry
@@ -297,9 +304,14 @@ class Simulation:
             self._volume_blocks = [np.zeros((m.size_local + m.num_ghosts) * bs)
                                    for m, bs in self.maps]
         solver = self.scene.solver
-        self._assemble()  # the interleaved copy takes the assembled nonzero pattern
+        self._assemble_blocks()  # the interleaved copy takes the assembled nonzero pattern
         self.interleaving = VertexInterleaving(
             self.A, [bs for _, bs in self.maps], self.geometry.n_owned)
+        # Serial: assemble straight into the interleaved matrix (solver/cell_assembly.py);
+        # in parallel, dolfinx's block assembly and a copy each step.
+        self.cell_assembler = (InterleavedCellAssembler(self.a, self.field_spaces, self.interleaving)
+                               if self.comm.size == 1 and self.cell_assembly else None)
+        self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options)
@@ -307,10 +319,19 @@ class Simulation:
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}
 
-    def _assemble(self):
+    def _assemble_blocks(self):
+        """dolfinx's assembly of the field-blocked matrix (the parallel path)."""
         self.A.zeroEntries()
         assemble_matrix_block(self.A, self.a)
         self.A.assemble()
+
+    def _assemble(self):
+        """The step's matrix (in interleaved order) and right-hand side(s)."""
+        if self.cell_assembler is not None:
+            self.cell_assembler.assemble()
+        else:
+            self._assemble_blocks()
+            self.interleaving.update_matrix(self.A)
         self._assemble_block_vector(self.b, self.L)
         if self.volume_variation is not None:
             self._assemble_volume_vector()
@@ -381,7 +402,6 @@ class Simulation:
         serves both solves.
         """
         interleaving = self.interleaving
-        interleaving.update_matrix(self.A)
         interleaving.to_interleaved(self.b, interleaving.rhs)
         interleaving.to_interleaved(self.x, interleaving.solution)
         self.last_stats = self.solver.solve(interleaving.rhs, interleaving.solution)

@@ -1,0 +1,55 @@
+"""The serial fast assembly (solver/cell_assembly.py) against dolfinx's block assembly.
+
+Both use the same FFCx kernels; the fast path adds the cell matrices straight into the
+vertex-interleaved CSR matrix. For every demo scene the two matrices must have the same
+nonzero pattern and agree to rounding, and a few steps must give the same velocities.
+"""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from conftest import ROOT
+from fluidsurf import geometry
+from fluidsurf.solver.scene import load_scene
+from fluidsurf.solver.simulation import Simulation
+from test_reduced_models import DEMO_SCENES
+
+
+def interleaved_csr(simulation):
+    indptr, indices, values = simulation.interleaving.matrix.getValuesCSR()
+    return indptr.copy(), indices.copy(), values.copy()
+
+
+@pytest.mark.parametrize("name", sorted(DEMO_SCENES))
+def test_fast_assembly_matches_the_block_assembly(name):
+    scene = load_scene(str(ROOT / "demos" / name), overrides=["surface.h=0.2"])
+    fast = Simulation(scene, MPI.COMM_SELF)
+    blocks = Simulation(scene, MPI.COMM_SELF, cell_assembly=False)
+    assert fast.cell_assembler is not None and blocks.cell_assembler is None
+    for _ in range(3):
+        fast.step()
+        blocks.step()
+    fast._assemble()
+    blocks._assemble()
+    (ia, ja, va), (ib, jb, vb) = interleaved_csr(fast), interleaved_csr(blocks)
+    assert np.array_equal(ia, ib) and np.array_equal(ja, jb)
+    assert np.abs(va - vb).max() <= 1e-13 * np.abs(vb).max()
+    assert np.abs(va).max() > 0
+    for a, b in ((fast.V, blocks.V), (fast.v, blocks.v), (fast.p, blocks.p)):
+        scale = max(np.abs(b.x.array).max(), 1e-300)
+        assert np.abs(a.x.array - b.x.array).max() <= 1e-11 * scale
+
+
+def test_add_cell_matrices_refuses_a_position_outside_the_values():
+    x = np.eye(3)
+    cells = np.array([[0, 1, 2]], dtype=np.int32)
+    values = np.zeros(9)
+    positions = np.arange(9, dtype=np.int32).reshape(1, 9)
+    positions[0, 4] = 9
+    with pytest.raises(ValueError, match="positions"):
+        geometry.add_cell_matrices(1, x, cells, np.zeros((1, 0)), np.zeros(0), positions, values)
+    assert not values.any()
+    with pytest.raises(ValueError, match="int32"):
+        geometry.add_cell_matrices(1, x, cells, np.zeros((1, 0)), np.zeros(0),
+                                   positions.astype(np.int64), values)

@@ -65,3 +65,29 @@ def test_fast_changes_fall_back_to_fresh_factorisations_with_back_off():
     assert factorizations == [1] * 12
     for a, b in zip(lagged, direct):
         assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+def test_lagged_lu_run_matches_the_direct_run_to_1e_8():
+    """The fast path against the direct path on a short run of the Killing benchmark
+    (h = 0.2, tau = 0.005, 40 steps into its transient, default rtol 1e-10): after every
+    step V, v and p agree to 1e-8 relative (measured: 1.3e-9), with fewer factorisations
+    than steps (measured: 20 in 40)."""
+    from mpi4py import MPI
+
+    from conftest import ROOT
+    from fluidsurf.solver.scene import load_scene
+    from fluidsurf.solver.simulation import Simulation
+
+    runs = {method: Simulation(load_scene(str(ROOT / "demos" / "killing.toml"), [
+        "surface.h=0.2", "time.tau=0.005", f'solver.method="{method}"']), MPI.COMM_SELF)
+        for method in ("direct", "lagged-lu")}
+    direct, lagged = runs["direct"], runs["lagged-lu"]
+    worst = 0.0
+    for _ in range(40):
+        direct.step()
+        lagged.step()
+        for a, b in ((lagged.V, direct.V), (lagged.v, direct.v), (lagged.p, direct.p)):
+            worst = max(worst, np.abs(a.x.array - b.x.array).max() / np.abs(b.x.array).max())
+    print("worst relative difference", worst, "factorisations", lagged.solver.total.factorizations)
+    assert worst <= 1e-8
+    assert lagged.solver.total.factorizations < 40 == direct.solver.total.factorizations

@@ -9,6 +9,10 @@ sizes (t ~ N^p) and the 2-rank speed-up per size.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scaling.py [--h 0.0668 0.0468 0.0334]
         [--ranks 1 2] [--steps 10] [--scene demos/killing.toml] [--set solver.method='"direct"']
+        [--restart 'runs/killing_h{h}/state.npz']
+
+--restart times a late phase: each size starts from the state.npz that a run of the
+same scene at that h wrote ({h} in the path is replaced by the size's h as given).
 
 Each run is a separate process (as a user would start it), so one size's memory and
 MUMPS state do not affect the next. On a 2-core machine the 2-rank runs use both
@@ -28,9 +32,10 @@ ROOT = HERE.parent
 
 
 def run_step_cost(scene: str, h: float, ranks: int, steps: int, warmup: int,
-                  overrides: list[str]) -> dict:
+                  overrides: list[str], restart: str | None = None) -> dict:
     command = [sys.executable, str(HERE / "step_cost.py"), scene, "--set", f"surface.h={h}",
                *(arg for override in overrides for arg in ("--set", override)),
+               *(["--restart", restart] if restart else []),
                "--steps", str(steps), "--warmup", str(warmup)]
     if ranks > 1:
         command = ["mpirun", "-n", str(ranks), "--oversubscribe",
@@ -47,17 +52,22 @@ def run_step_cost(scene: str, h: float, ranks: int, steps: int, warmup: int,
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default=str(ROOT / "demos" / "perturbed_sphere.toml"))
-    parser.add_argument("--h", type=float, nargs="+", default=[6.68e-2, 4.68e-2, 3.34e-2])
+    parser.add_argument("--h", nargs="+", default=["6.68e-2", "4.68e-2", "3.34e-2"])
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         help="scene override for every run, e.g. solver.method='\"direct\"'")
+    parser.add_argument("--restart", default=None,
+                        help="state file per size, with {h} for the size's h")
     args = parser.parse_args()
     runs = []
-    for h in args.h:
+    for h_text in args.h:
+        h = float(h_text)
+        restart = args.restart.replace("{h}", h_text) if args.restart else None
         for ranks in args.ranks:
-            cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup, args.overrides)
+            cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup, args.overrides,
+                                 restart)
             runs.append({"h": h, "ranks": ranks, "vertices": cost["vertices"],
                          "unknowns": cost["unknowns"], "median_ms": cost["median_ms"],
                          "output_step_ms": cost["output_step_ms"]})
@@ -77,7 +87,8 @@ def main():
                                 "speedup": one["median_ms"]["total"] / run["median_ms"]["total"]})
     machine = cost.get("cpu"), cost.get("machine")
     print(json.dumps({"benchmark": "step cost scaling", "scene": args.scene,
-                      "overrides": args.overrides, "solver": cost.get("solver"), "runs": runs,
+                      "overrides": args.overrides, "restart": args.restart,
+                      "solver": cost.get("solver"), "runs": runs,
                       "serial_growth": growth, "speedup": speedup,
                       "cpu": machine[0], "machine": machine[1]}, indent=2))
 

@@ -6,9 +6,13 @@ Methods (scene [solver] method):
                earlier step's matrix; when GMRES does not converge within
                `refactor_iterations`, the step is solved again with a fresh
                factorisation, and the next 1, 2, 4, ... (at most MAX_BACKOFF) steps are
-               factorised afresh before lagging is tried again; a lagged solve that
-               converges but needs more than half of `refactor_iterations` refreshes
-               the factorisation at the next step. Where the matrix
+               factorised afresh before lagging is tried again. A lagged solve that
+               converges but took longer than the average step since the last
+               factorisation (that factorisation included), or needed all
+               `refactor_iterations`, refreshes it at the next step: the refresh
+               that keeps the average cost per step lowest while lagged steps grow
+               dearer as the matrix drifts (measured wall time, the slowest rank's, so
+               that every rank decides alike). Where the matrix
                changes slowly (the Killing benchmark's steady rotation) one
                factorisation serves many steps at 2 iterations each; in a fast transient
                (the perturbed sphere's first peak, 20-26 iterations) it falls back to
@@ -21,8 +25,10 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import time
 
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 
@@ -109,7 +115,7 @@ class MonolithicSolver:
 
     def __init__(self, A: PETSc.Mat, method: str = "lagged-lu", rtol: float = 1e-10,
                  refactor_iterations: int = 4, petsc_options: dict | None = None,
-                 prefix: str | None = None):
+                 prefix: str | None = None, step_cost=None):
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
@@ -152,6 +158,15 @@ class MonolithicSolver:
         self._factored = False
         self._direct_steps_left = 0   # lagged-lu: steps to factorise before lagging again
         self._backoff = 1
+        # lagged-lu: cost and steps since the last fresh factorisation (included). The
+        # cost of a solve is its wall time unless `step_cost(fresh, iterations, seconds)`
+        # models it (deterministic tests of the policy).
+        self._cycle_seconds, self._cycle_steps = 0.0, 0
+        self._step_cost = step_cost or (lambda fresh, iterations, seconds: seconds)
+        self._comm = A.getComm().tompi4py()
+
+    def _slowest_rank(self, seconds: float) -> float:
+        return self._comm.allreduce(seconds, op=MPI.MAX) if self._comm.size > 1 else seconds
 
     def _solve_once(self, b, x, ksp=None):
         ksp = ksp or self.ksp
@@ -174,8 +189,15 @@ class MonolithicSolver:
                 self._direct_steps_left = max(self._direct_steps_left - 1, 0)
             attempt = lagging and not same_matrix
             guess = x.copy() if attempt else None  # for a retry after a failed attempt
+            start = time.perf_counter()
             reason, its = self._solve_once(b, x, None if lagging else self._fresh_ksp)
             stats.iterations += its
+            seconds = self._step_cost(not lagging, its,
+                                      self._slowest_rank(time.perf_counter() - start))
+            if not lagging:
+                self._cycle_seconds, self._cycle_steps = seconds, 1
+            elif not attempt:
+                self._cycle_seconds += seconds  # a second right-hand side of this step
             if attempt:
                 if reason <= 0:
                     # The lagged factorisation no longer fits: refactorise and solve again,
@@ -185,16 +207,24 @@ class MonolithicSolver:
                     pc.setReusePreconditioner(False)
                     stats.factorizations += 1
                     guess.copy(x)
+                    start = time.perf_counter()
                     reason, its = self._solve_once(b, x, self._fresh_ksp)
                     stats.iterations += its
+                    self._cycle_seconds = self._step_cost(
+                        True, its, self._slowest_rank(time.perf_counter() - start))
+                    self._cycle_steps = 1
                     self._direct_steps_left = self._backoff
                     self._backoff = min(2 * self._backoff, MAX_BACKOFF)
-                elif its > self.refactor_iterations // 2:
-                    # Converged, but the factorisation is going stale: its iterations
-                    # are about to cost more than a fresh one. Refresh it next step.
-                    self._direct_steps_left = 1
                 else:
                     self._backoff = 1
+                    self._cycle_seconds += seconds
+                    self._cycle_steps += 1
+                    if (seconds > self._cycle_seconds / self._cycle_steps
+                            or its >= self.refactor_iterations):
+                        # Converged, but dearer than the average step of this
+                        # factorisation's cycle, or only just within the limit (the next
+                        # attempt would likely fail): refresh at the next step.
+                        self._direct_steps_left = 1
                 guess.destroy()
             self._factored = True
         else:

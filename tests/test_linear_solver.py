@@ -22,10 +22,17 @@ def matrix(n: int, theta: float) -> PETSc.Mat:
     return A
 
 
-def solve_sequence(shifts, method):
+def modelled_cost(factorization_cost):
+    """The policy's cost model in these tests, instead of wall time (noise at this size):
+    a fresh factorisation costs `factorization_cost` iterations."""
+    return lambda fresh, iterations, seconds: factorization_cost * fresh + iterations
+
+
+def solve_sequence(shifts, method, factorization_cost=20.0):
     n = 200
     A = matrix(n, shifts[0])
-    solver = MonolithicSolver(A, method, rtol=1e-12, refactor_iterations=8)
+    solver = MonolithicSolver(A, method, rtol=1e-12, refactor_iterations=8,
+                              step_cost=modelled_cost(factorization_cost))
     b = A.createVecLeft()
     b.setArray(np.sin(np.arange(n)))
     solutions, factorizations, iterations = [], [], []
@@ -63,6 +70,22 @@ def test_fast_changes_fall_back_to_fresh_factorisations_with_back_off():
     attempts = [k for k, its in enumerate(iterations) if its > 8]
     assert attempts == [1, 3, 6, 11]
     assert factorizations == [1] * 12
+    for a, b in zip(lagged, direct):
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("factorization_cost, pattern", [(20.0, [1, 0, 0, 0]), (2.0, [1, 0])])
+def test_a_drifting_matrix_is_refreshed_before_an_attempt_fails(factorization_cost, pattern):
+    """The off-diagonals turn by 0.02 a step, so the lagged iterations grow (6, 7, 8).
+    A dear factorisation (20 iterations) is kept until an attempt needs all 8 allowed
+    iterations; a cheap one (2) as soon as a lagged step costs more than the average
+    step since it. Either way no attempt fails, and the answers are the direct ones."""
+    shifts = [0.3 + 2e-2 * k for k in range(16)]
+    lagged, factorizations, iterations = solve_sequence(shifts, "lagged-lu", factorization_cost)
+    direct, _, _ = solve_sequence(shifts, "direct")
+    print("iterations per step", iterations)
+    assert factorizations == pattern * (16 // len(pattern))
+    assert max(iterations) <= 8
     for a, b in zip(lagged, direct):
         assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
 

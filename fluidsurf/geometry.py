@@ -396,20 +396,22 @@ def check_surface(x: npt.ArrayLike, cells: npt.ArrayLike) -> SurfaceCheck:
 # -- cell-matrix scatter (assembly's inner loop) ---------------------------------------------
 
 
-def add_cell_matrices(kernel: int, x: npt.ArrayLike, cell_nodes: npt.ArrayLike,
-                      coefficients: npt.ArrayLike, constants: npt.ArrayLike,
-                      positions: np.ndarray, values: np.ndarray) -> None:
-    """``values[positions[c, k]] += A_c[k]`` for every cell ``c``: a matrix assembly into
-    the value array of a CSR matrix whose pattern is fixed (C++ ``add_cell_matrices``).
+def add_cell_matrices(kernels: list[int], coefficients: list, constants: list,
+                      positions: list[np.ndarray], x: npt.ArrayLike, cell_nodes: npt.ArrayLike,
+                      values: np.ndarray) -> None:
+    """``values[positions[b][c, k]] += A_bc[k]`` for every block ``b`` and cell ``c``: a
+    matrix assembly into the value array of a CSR matrix whose pattern is fixed (C++
+    ``add_cell_matrices``; one loop over the cells, all blocks per cell).
 
-    ``kernel`` is the address of a UFCx cell kernel (FFCx's ``tabulate_tensor_float64``)
-    that adds the row-major element matrix of one cell from its packed coefficients
-    (``coefficients[c]``, shape ``(n_cells, n_w)``), the ``constants`` and the coordinates
-    of its nodes ``x[cell_nodes[c]]``. ``positions`` (int32, ``(n_cells, entries)``) and
-    ``values`` (float64, written in place) are not coerced. Indices outside ``x`` or
-    ``values`` raise ``ValueError`` before anything is added.
+    ``kernels[b]`` is the address of a UFCx cell kernel (FFCx's
+    ``tabulate_tensor_float64``) that adds block ``b``'s row-major element matrix of one
+    cell from its packed coefficients (``coefficients[b][c]``, shape ``(n_cells, n_w)``),
+    ``constants[b]`` and the coordinates of the cell's nodes ``x[cell_nodes[c]]``.
+    ``positions[b]`` (int32, ``(n_cells, entries)``) and ``values`` (float64, written in
+    place) are not coerced. Indices outside ``x`` or ``values`` raise ``ValueError``
+    before anything is added.
     """
-    _g.add_cell_matrices(int(kernel), _coords(x), _cells(cell_nodes),
-                         np.ascontiguousarray(coefficients, dtype=np.float64),
-                         np.ascontiguousarray(constants, dtype=np.float64).ravel(),
-                         positions, values)
+    _g.add_cell_matrices([int(k) for k in kernels],
+                         [np.ascontiguousarray(w, dtype=np.float64) for w in coefficients],
+                         [np.ascontiguousarray(c, dtype=np.float64).ravel() for c in constants],
+                         list(positions), _coords(x), _cells(cell_nodes), values)

@@ -8,6 +8,7 @@
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
 
 #include <new>
 #include <sstream>
@@ -337,20 +338,25 @@ PYBIND11_MODULE(_geometry, m) {
         py::arg("x"), py::arg("cells"), "validate a closed oriented surface");
 
   m.def("add_cell_matrices",
-        [](std::uintptr_t kernel, const py::object& x, const py::object& cell_nodes,
-           const py::object& coefficients, const py::object& constants,
-           const py::object& positions, const py::object& values) {
+        [](const std::vector<std::uintptr_t>& kernels, const std::vector<py::object>& coefficients,
+           const std::vector<py::object>& constants, const std::vector<py::object>& positions,
+           const py::object& x, const py::object& cell_nodes, const py::object& values) {
+          if (coefficients.size() != kernels.size() || constants.size() != kernels.size() ||
+              positions.size() != kernels.size())
+            throw py::value_error("kernels, coefficients, constants and positions must be "
+                                  "lists of the same length (one entry per block)");
           auto xm = in_x3(x, "x", -1, "(n_nodes, 3)");
           auto target = check<double>(values, "values", "float64", "(nnz,)", -1, 0, true);
-          add_cell_matrices(reinterpret_cast<CellKernel>(kernel), xm, in_cells(cell_nodes),
-                            in_table<double>(coefficients, "coefficients", "float64",
-                                             "(n_cells, n_w)"),
-                            in_vec(constants, "constants", -1),
-                            in_table<std::int32_t>(positions, "positions", "int32",
-                                                   "(n_cells, entries)"),
-                            wmap<VectorXd>(target));
+          std::vector<CellBlock> blocks;
+          for (std::size_t b = 0; b < kernels.size(); ++b)
+            blocks.push_back(CellBlock{
+                reinterpret_cast<CellKernel>(kernels[b]),
+                in_table<double>(coefficients[b], "coefficients", "float64", "(n_cells, n_w)"),
+                in_vec(constants[b], "constants", -1),
+                in_table<std::int32_t>(positions[b], "positions", "int32", "(n_cells, entries)")});
+          add_cell_matrices(blocks, xm, in_cells(cell_nodes), wmap<VectorXd>(target));
         },
-        py::arg("kernel"), py::arg("x"), py::arg("cell_nodes"), py::arg("coefficients"),
-        py::arg("constants"), py::arg("positions"), py::arg("values"),
-        "values[positions[c, k]] += A_c[k] for every cell c (UFCx kernel address)");
+        py::arg("kernels"), py::arg("coefficients"), py::arg("constants"), py::arg("positions"),
+        py::arg("x"), py::arg("cell_nodes"), py::arg("values"),
+        "values[positions_b[c, k]] += A_bc[k] for every block b and cell c (UFCx kernel addresses)");
 }

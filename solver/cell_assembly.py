@@ -8,8 +8,9 @@ unknowns, 11 block forms) that costs 73 ms of insertion and kernel calls plus 15
 copy, of which the FFCx kernels themselves are about 21 ms (the same loop with trivial
 kernels: 52 ms). Here the position of every element-matrix entry in the interleaved
 matrix's value array is found once; each step is then, per form, FFCx's packed
-coefficients and one C++ loop (fluidsurf.geometry.add_cell_matrices) of kernel calls
-and scatter-adds, with no index search and no copy.
+coefficients and one C++ loop over the cells (fluidsurf.geometry.add_cell_matrices)
+that calls every form's kernel for a cell and scatter-adds, with no index search and
+no copy.
 
 Serial only: on a distributed mesh the rows of ghost vertices belong to other ranks,
 and dolfinx's assembly (which communicates them) is used instead.
@@ -76,7 +77,7 @@ class InterleavedCellAssembler:
         size = self.matrix.getSize()[0]
         # CSR columns are sorted within each row, so row * size + column is sorted.
         keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(indptr)) * size + indices
-        self._blocks = []
+        self._forms, self._kernels, self._positions = [], [], []
         for i, row in enumerate(forms):
             for j, form in enumerate(row):
                 if form is None:
@@ -89,14 +90,16 @@ class InterleavedCellAssembler:
                 if not found.all():
                     raise ValueError(f"block ({i}, {j}) has entries outside the matrix's "
                                      "nonzero pattern")
-                self._blocks.append((form, _cell_kernel(form), positions.astype(np.int32)))
+                self._forms.append(form)
+                self._kernels.append(_cell_kernel(form))
+                self._positions.append(positions.astype(np.int32))
 
     def assemble(self) -> None:
         """Zero the values, add every form's cell matrices, mark the matrix changed."""
         self.values[:] = 0.0
-        for form, kernel, positions in self._blocks:
-            coefficients = cpp.fem.pack_coefficients(form)[(fem.IntegralType.cell, -1)]
-            geometry_kernels.add_cell_matrices(
-                kernel, self._x, self._cell_nodes, coefficients,
-                cpp.fem.pack_constants(form), positions, self.values)
+        geometry_kernels.add_cell_matrices(
+            self._kernels,
+            [cpp.fem.pack_coefficients(form)[(fem.IntegralType.cell, -1)] for form in self._forms],
+            [cpp.fem.pack_constants(form) for form in self._forms],
+            self._positions, self._x, self._cell_nodes, self.values)
         self.matrix.assemble()  # raises the matrix's state: the PC refactorises

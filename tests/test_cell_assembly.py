@@ -47,9 +47,14 @@ def test_add_cell_matrices_refuses_a_position_outside_the_values():
     values = np.zeros(9)
     positions = np.arange(9, dtype=np.int32).reshape(1, 9)
     positions[0, 4] = 9
-    with pytest.raises(ValueError, match="positions"):
-        geometry.add_cell_matrices(1, x, cells, np.zeros((1, 0)), np.zeros(0), positions, values)
+    # The kernel address is never called: the checks come first.
+    with pytest.raises(ValueError, match="block 0: positions"):
+        geometry.add_cell_matrices([1], [np.zeros((1, 0))], [np.zeros(0)], [positions], x,
+                                   cells, values)
     assert not values.any()
     with pytest.raises(ValueError, match="int32"):
-        geometry.add_cell_matrices(1, x, cells, np.zeros((1, 0)), np.zeros(0),
-                                   positions.astype(np.int64), values)
+        geometry.add_cell_matrices([1], [np.zeros((1, 0))], [np.zeros(0)],
+                                   [positions.astype(np.int64)], x, cells, values)
+    with pytest.raises(ValueError, match="same length"):
+        geometry.add_cell_matrices([1, 1], [np.zeros((1, 0))], [np.zeros(0)], [positions], x,
+                                   cells, values)

@@ -12,6 +12,7 @@
 
 namespace {
 
+using fluidsurf::CellBlock;
 using fluidsurf::RowMatrixXd;
 using fluidsurf::RowMatrixXi;
 
@@ -35,6 +36,14 @@ RowMatrixXi dense_positions(const fluidsurf::RowMatrixX3i& cells, int n) {
   return positions;
 }
 
+/// One block of the mass kernel, viewing the given arrays.
+CellBlock mass_block(const RowMatrixXd& coefficients, const Eigen::VectorXd& constants,
+                     const RowMatrixXi& positions) {
+  return CellBlock{&p1_mass_kernel, {coefficients.data(), coefficients.rows(), coefficients.cols()},
+                   {constants.data(), constants.size()},
+                   {positions.data(), positions.rows(), positions.cols()}};
+}
+
 TEST(CellMatrices, P1MassMatrixRowSumsAreTheLumpedMass) {
   const auto mesh = fluidsurf_test::icosphere(2);
   const int n = static_cast<int>(mesh.x.rows());
@@ -42,18 +51,20 @@ TEST(CellMatrices, P1MassMatrixRowSumsAreTheLumpedMass) {
   const RowMatrixXd no_coefficients(mesh.cells.rows(), 0);
   Eigen::VectorXd constants(1);
   constants << 2.0;
-  fluidsurf::add_cell_matrices(&p1_mass_kernel, mesh.x, mesh.cells, no_coefficients, constants,
-                               dense_positions(mesh.cells, n), values);
+  const RowMatrixXi positions = dense_positions(mesh.cells, n);
+  fluidsurf::add_cell_matrices({mass_block(no_coefficients, constants, positions)}, mesh.x,
+                               mesh.cells, values);
   const Eigen::Map<const Eigen::Matrix<double, -1, -1, Eigen::RowMajor>> M(values.data(), n, n);
   const Eigen::VectorXd lumped = fluidsurf::lumped_mass(mesh.x, mesh.cells);
   EXPECT_LT((M.rowwise().sum() - 2.0 * lumped).cwiseAbs().maxCoeff(), 1e-14);
   EXPECT_LT((M - M.transpose()).cwiseAbs().maxCoeff(), 1e-16);
   // The constant function's mass is twice the area.
   EXPECT_NEAR(M.sum(), 2.0 * lumped.sum(), 1e-13);
-  // Adding again doubles (the function adds, it does not overwrite).
-  fluidsurf::add_cell_matrices(&p1_mass_kernel, mesh.x, mesh.cells, no_coefficients, constants,
-                               dense_positions(mesh.cells, n), values);
-  EXPECT_NEAR(values.sum(), 4.0 * lumped.sum(), 1e-12);
+  // Two blocks into the same entries add up (the function adds, it does not overwrite).
+  fluidsurf::add_cell_matrices({mass_block(no_coefficients, constants, positions),
+                                mass_block(no_coefficients, constants, positions)},
+                               mesh.x, mesh.cells, values);
+  EXPECT_NEAR(values.sum(), 6.0 * lumped.sum(), 1e-12);
 }
 
 TEST(CellMatrices, BadIndicesThrowBeforeAnythingIsAdded) {
@@ -61,24 +72,30 @@ TEST(CellMatrices, BadIndicesThrowBeforeAnythingIsAdded) {
   const int n = static_cast<int>(mesh.x.rows());
   Eigen::VectorXd values = Eigen::VectorXd::Zero(n * n);
   const RowMatrixXd none(mesh.cells.rows(), 0);
-  Eigen::VectorXd constants = Eigen::VectorXd::Ones(1);
-  RowMatrixXi positions = dense_positions(mesh.cells, n);
-  positions(mesh.cells.rows() - 1, 8) = n * n;  // one past the end, in the last cell
-  EXPECT_THROW(fluidsurf::add_cell_matrices(&p1_mass_kernel, mesh.x, mesh.cells, none,
-                                            constants, positions, values),
+  const Eigen::VectorXd constants = Eigen::VectorXd::Ones(1);
+  const RowMatrixXi good = dense_positions(mesh.cells, n);
+  RowMatrixXi bad = good;
+  bad(mesh.cells.rows() - 1, 8) = n * n;  // one past the end, in the last cell
+  // The bad block comes second: the first must not have been added either.
+  EXPECT_THROW(fluidsurf::add_cell_matrices({mass_block(none, constants, good),
+                                             mass_block(none, constants, bad)},
+                                            mesh.x, mesh.cells, values),
                std::invalid_argument);
   EXPECT_EQ(values.cwiseAbs().maxCoeff(), 0.0);
   auto cells = mesh.cells;
   cells(0, 0) = n;
-  EXPECT_THROW(fluidsurf::add_cell_matrices(&p1_mass_kernel, mesh.x, cells, none, constants,
-                                            dense_positions(mesh.cells, n), values),
+  EXPECT_THROW(fluidsurf::add_cell_matrices({mass_block(none, constants, good)}, mesh.x, cells,
+                                            values),
                std::invalid_argument);
-  EXPECT_THROW(fluidsurf::add_cell_matrices(&p1_mass_kernel, mesh.x, mesh.cells, none, constants,
-                                            dense_positions(mesh.cells, n).topRows(3), values),
+  const RowMatrixXi short_positions = good.topRows(3);
+  EXPECT_THROW(fluidsurf::add_cell_matrices({mass_block(none, constants, short_positions)},
+                                            mesh.x, mesh.cells, values),
                std::invalid_argument);
-  EXPECT_THROW(fluidsurf::add_cell_matrices(nullptr, mesh.x, mesh.cells, none, constants,
-                                            dense_positions(mesh.cells, n), values),
+  CellBlock null_kernel = mass_block(none, constants, good);
+  null_kernel.kernel = nullptr;
+  EXPECT_THROW(fluidsurf::add_cell_matrices({null_kernel}, mesh.x, mesh.cells, values),
                std::invalid_argument);
+  EXPECT_EQ(values.cwiseAbs().maxCoeff(), 0.0);
 }
 
 }  // namespace

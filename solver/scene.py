@@ -140,12 +140,13 @@ class Output:
 class Solver:
     """Linear solver of the monolithic system.
 
-    method: "direct" (MUMPS LU every step), "lagged-lu" (GMRES preconditioned by a
-        MUMPS LU refactorised only when GMRES needs more than `refactor_iterations`),
-        or "petsc" (only `petsc_options`, prefix-free PETSc options).
+    method: "lagged-lu" (default: GMRES preconditioned by a MUMPS LU of an earlier step,
+        refactorised when that is cheaper or GMRES needs more than
+        `refactor_iterations`; the direct answer to rtol), "direct" (MUMPS LU every
+        step, the reference) or "petsc" (only `petsc_options`, prefix-free options).
     """
 
-    method: str = "direct"
+    method: str = "lagged-lu"
     rtol: float = 1e-10
     refactor_iterations: int = 4
     petsc_options: dict = dataclasses.field(default_factory=dict)

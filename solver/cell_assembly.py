@@ -3,14 +3,13 @@ added straight into the vertex-interleaved CSR matrix that MUMPS factorises.
 
 dolfinx's block assembly (`assemble_matrix_block`) runs one cell loop per block form
 and inserts through PETSc's local-to-global maps into a field-blocked matrix, which
-VertexInterleaving then copies into vertex order. At the paper's resolution (41,436
-unknowns, 11 block forms) that costs 73 ms of insertion and kernel calls plus 15 ms of
-copy, of which the FFCx kernels themselves are about 21 ms (the same loop with trivial
-kernels: 52 ms). Here the position of every element-matrix entry in the interleaved
-matrix's value array is found once; each step is then, per form, FFCx's packed
-coefficients and one C++ loop over the cells (fluidsurf.geometry.add_cell_matrices)
-that calls every form's kernel for a cell and scatter-adds, with no index search and
-no copy.
+VertexInterleaving then copies into vertex order. Here the position of every
+element-matrix entry in the interleaved matrix's value array is found once; each step
+is then FFCx's packed coefficients per form and one C++ loop over the cells
+(fluidsurf.geometry.add_cell_matrices) that calls every form's kernel for a cell and
+scatter-adds, with no index search and no copy. At the paper's resolution (41,436
+unknowns, 11 block forms) that took the matrix from 124-129 ms a step to 37-55 ms
+(bench/step_cost.py, README), with the same values to the last bit.
 
 Serial only: on a distributed mesh the rows of ghost vertices belong to other ranks,
 and dolfinx's assembly (which communicates them) is used instead.
@@ -57,7 +56,6 @@ class InterleavedCellAssembler:
         for space in spaces:
             if space.element.needs_dof_transformations:
                 raise ValueError("the fast assembly takes elements without dof transformations")
-        self.interleaving = interleaving
         self.matrix = interleaving.matrix
         self.values = interleaving.values
         self._x = mesh.geometry.x

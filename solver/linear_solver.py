@@ -2,8 +2,8 @@
 
 Methods (scene [solver] method):
     direct     MUMPS LU of every step's matrix (the reference).
-    lagged-lu  (the default) GMRES on the current matrix, right-preconditioned by a MUMPS LU of an
-               earlier step's matrix; when GMRES does not converge within
+    lagged-lu  (the default) GMRES on the current matrix, right-preconditioned by a
+               MUMPS LU of an earlier step's matrix; when GMRES does not converge within
                `refactor_iterations`, the step is solved again with a fresh
                factorisation, and the next 1, 2, 4, ... (at most MAX_BACKOFF) steps are
                factorised afresh before lagging is tried again. A lagged solve that

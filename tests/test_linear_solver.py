@@ -93,8 +93,8 @@ def test_a_drifting_matrix_is_refreshed_before_an_attempt_fails(factorization_co
 def test_lagged_lu_run_matches_the_direct_run_to_1e_8():
     """The fast path against the direct path on a short run of the Killing benchmark
     (h = 0.2, tau = 0.005, 40 steps into its transient, default rtol 1e-10): after every
-    step V, v and p agree to 1e-8 relative (measured: 1.3e-9), with fewer factorisations
-    than steps (measured: 20 in 40)."""
+    step V, v and p agree to 1e-8 relative (measured: 3.0e-9), with fewer factorisations
+    than steps (measured: 19 in 40)."""
     from mpi4py import MPI
 
     from conftest import ROOT

@@ -18,6 +18,18 @@ Methods (scene [solver] method):
                (the perturbed sphere's first peak, 20-26 iterations) it falls back to
                a factorisation per step. rtol is on the unpreconditioned residual, so
                the answer matches the direct solve to that tolerance.
+    fieldsplit GMRES on the current matrix, right-preconditioned by a symmetric block
+               Gauss-Seidel sweep over two groups of each vertex's unknowns: the
+               tangential velocity v* (block ILU(1), rebuilt every step) and the scalar
+               fields V, p, H (MUMPS LU, lagged like lagged-lu's: refreshed when a
+               lagged step costs more than the average step since it, or when GMRES
+               does not converge within LAGGED_SPLIT_ITERATIONS). The two LUs of
+               half-size blocks cost about a third of the whole system's (V and p must
+               share a block: the pressure is the multiplier of the area constraint, so
+               a sweep that separates them diverges), and the scalar block changes
+               slowly even where the whole matrix does not: in the perturbed sphere's
+               transient a 4-step-old scalar LU costs 13-16 iterations against 9-13 for
+               a fresh one, where a lagged whole-system LU needs 20-26.
     petsc      only the scene's `petsc_options` (prefix-free), for experiments.
 """
 
@@ -46,6 +58,21 @@ class SolveStats:
 _solver_numbers = itertools.count()
 #: lagged-lu: the longest run of fresh factorisations between two attempts to lag.
 MAX_BACKOFF = 32
+#: fieldsplit: GMRES iterations allowed with a lagged scalar LU before it is refreshed
+#: (and the step solved again), and with a fresh one before the solve has failed.
+LAGGED_SPLIT_ITERATIONS = 30
+FRESH_SPLIT_ITERATIONS = 200
+#: fieldsplit's sub-solvers (under the solver's prefix; scene petsc_options override).
+SPLIT_OPTIONS = {
+    "pc_fieldsplit_type": "symmetric_multiplicative",  # v*, scalars, v*
+    "fieldsplit_v_ksp_type": "preonly",
+    "fieldsplit_v_pc_type": "bjacobi",  # one block per rank
+    "fieldsplit_v_sub_pc_type": "ilu",
+    "fieldsplit_v_sub_pc_factor_levels": 1,
+    "fieldsplit_scalars_ksp_type": "preonly",
+    "fieldsplit_scalars_pc_type": "lu",
+    "fieldsplit_scalars_pc_factor_mat_solver_type": "mumps",
+}
 
 
 class VertexInterleaving:
@@ -89,6 +116,16 @@ class VertexInterleaving:
             self.matrix.assemble()
             self.values = values
         self.rhs, self.solution = self.matrix.createVecs()
+        self.width = width
+        self.n_owned = n_owned
+
+    def slot_rows(self, slots) -> PETSc.IS:
+        """The owned rows of the interleaved matrix whose place within their vertex is
+        in `slots` (global indices: the unknowns of some fields, for a field split)."""
+        start = self.matrix.getOwnershipRange()[0]
+        local = np.arange(self.width * self.n_owned)
+        rows = start + local[np.isin(local % self.width, list(slots))]
+        return PETSc.IS().createGeneral(rows.astype(PETSc.IntType), comm=self.matrix.getComm())
 
     def update_matrix(self, A: PETSc.Mat) -> None:
         """Copy the block matrix's values into the interleaved one."""
@@ -115,7 +152,10 @@ class MonolithicSolver:
 
     def __init__(self, A: PETSc.Mat, method: str = "lagged-lu", rtol: float = 1e-10,
                  refactor_iterations: int = 4, petsc_options: dict | None = None,
-                 prefix: str | None = None, step_cost=None):
+                 prefix: str | None = None, step_cost=None,
+                 splits: tuple[PETSc.IS, PETSc.IS] | None = None):
+        """splits (fieldsplit only): the rows of the tangential velocity and of the
+        scalar fields."""
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
@@ -140,12 +180,31 @@ class MonolithicSolver:
             ksp.setInitialGuessNonzero(True)
             pc.setType("lu")
             pc.setFactorSolverType("mumps")
+        elif method == "fieldsplit":
+            if splits is None or min(split.getSize() for split in splits) == 0:
+                raise ValueError("fieldsplit needs the rows of the tangential velocity and "
+                                 "of at least one scalar field")
+            ksp.setType("gmres")
+            ksp.setGMRESRestart(200)
+            ksp.setPCSide(PETSc.PC.Side.RIGHT)
+            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=FRESH_SPLIT_ITERATIONS)
+            ksp.setInitialGuessNonzero(True)
+            pc.setType("fieldsplit")
+            pc.setFieldSplitIS(("v", splits[0]), ("scalars", splits[1]))
         options = PETSc.Options()
-        for key, value in (petsc_options or {}).items():
+        defaults = SPLIT_OPTIONS if method == "fieldsplit" else {}
+        for key, value in {**defaults, **(petsc_options or {})}.items():
             options[f"{prefix}{key}"] = value
         ksp.setFromOptions()
         self.ksp = ksp
         self._fresh_ksp = None
+        # The PC whose factorisation lags (lagged-lu: the whole system's LU; fieldsplit:
+        # the scalar block's) and the iteration limit of a lagged attempt.
+        self._lagged_pc, self._attempt_limit = pc, refactor_iterations
+        if method == "fieldsplit":
+            self._lagged_pc = pc.getFieldSplitSubKSP()[1].getPC()
+            self._attempt_limit = LAGGED_SPLIT_ITERATIONS
         if method == "lagged-lu":
             # Steps with a fresh factorisation solve exactly with it: a preonly KSP on
             # the same PC, which saves GMRES's residuals and matrix products (30-50 ms
@@ -173,6 +232,15 @@ class MonolithicSolver:
         ksp.solve(b, x)
         return ksp.getConvergedReason(), max(ksp.getIterationNumber(), 1)
 
+    def _solve_lagged(self, b, x, lagging: bool, attempt: bool):
+        """One solve of lagged-lu or fieldsplit: with the held factorisation (lagging)
+        or a fresh one; an attempt (lagging on a new matrix) has the lower limit."""
+        if self.method == "fieldsplit":
+            self.ksp.setTolerances(
+                max_it=self._attempt_limit if attempt else FRESH_SPLIT_ITERATIONS)
+            return self._solve_once(b, x)
+        return self._solve_once(b, x, None if lagging else self._fresh_ksp)
+
     def solve(self, b: PETSc.Vec, x: PETSc.Vec, same_matrix: bool = False) -> SolveStats:
         """Solve A x = b (x holds the initial guess); raises SolverFailure.
 
@@ -180,8 +248,8 @@ class MonolithicSolver:
         in the same step), so lagged-lu neither refactorises nor counts an attempt.
         """
         stats = SolveStats()
-        pc = self.ksp.getPC()
-        if self.method == "lagged-lu":
+        pc = self._lagged_pc
+        if self.method in ("lagged-lu", "fieldsplit"):
             lagging = self._factored and (same_matrix or self._direct_steps_left == 0)
             pc.setReusePreconditioner(lagging)
             if not lagging:
@@ -190,7 +258,7 @@ class MonolithicSolver:
             attempt = lagging and not same_matrix
             guess = x.copy() if attempt else None  # for a retry after a failed attempt
             start = time.perf_counter()
-            reason, its = self._solve_once(b, x, None if lagging else self._fresh_ksp)
+            reason, its = self._solve_lagged(b, x, lagging, attempt)
             stats.iterations += its
             seconds = self._step_cost(not lagging, its,
                                       self._slowest_rank(time.perf_counter() - start))
@@ -208,7 +276,7 @@ class MonolithicSolver:
                     stats.factorizations += 1
                     guess.copy(x)
                     start = time.perf_counter()
-                    reason, its = self._solve_once(b, x, self._fresh_ksp)
+                    reason, its = self._solve_lagged(b, x, False, False)
                     stats.iterations += its
                     self._cycle_seconds = self._step_cost(
                         True, its, self._slowest_rank(time.perf_counter() - start))
@@ -220,7 +288,7 @@ class MonolithicSolver:
                     self._cycle_seconds += seconds
                     self._cycle_steps += 1
                     if (seconds > self._cycle_seconds / self._cycle_steps
-                            or its >= self.refactor_iterations):
+                            or its >= self._attempt_limit):
                         # Converged, but dearer than the average step of this
                         # factorisation's cycle, or only just within the limit (the next
                         # attempt would likely fail): refresh at the next step.

@@ -142,14 +142,29 @@ class Solver:
 
     method: "lagged-lu" (default: GMRES preconditioned by a MUMPS LU of an earlier step,
         refactorised when that is cheaper or GMRES needs more than
-        `refactor_iterations`; the direct answer to rtol), "direct" (MUMPS LU every
-        step, the reference) or "petsc" (only `petsc_options`, prefix-free options).
+        `refactor_iterations`; the direct answer to rtol), "fieldsplit" (GMRES with a
+        block Gauss-Seidel preconditioner: ILU(1) on v*, a lagged MUMPS LU on the
+        scalar fields; for fast transients; solver/linear_solver.py), "direct" (MUMPS LU
+        every step, the reference) or "petsc" (only `petsc_options`, prefix-free
+        options).
     """
 
     method: str = "lagged-lu"
-    rtol: float = 1e-10
+    rtol: float | None = None   # unset: DEFAULT_RTOL of the method
     refactor_iterations: int = 4
     petsc_options: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.rtol is None:
+            object.__setattr__(self, "rtol", DEFAULT_RTOL.get(self.method, 1e-10))
+
+
+#: Relative residual tolerance per method when the scene sets none. lagged-lu's
+#: LU-preconditioned GMRES overshoots 1e-10 by orders of magnitude in its last iteration;
+#: fieldsplit contracts the residual about 10x an iteration and stops just below it, so
+#: at 1e-10 a 40-step Killing run drifts 2e-7 from the direct one (p), at 1e-12 1e-9
+#: (tests/test_linear_solver.py), for one or two more iterations a step.
+DEFAULT_RTOL = {"fieldsplit": 1e-12}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -233,8 +248,8 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("time", "tau_max"): (lambda v: v > 0, "tau_max > 0"),
     ("output", "every"): (lambda v: v >= 1, "every >= 1"),
     ("output", "pvd_every"): (lambda v: v >= 0, "pvd_every >= 0"),
-    ("solver", "method"): (lambda v: v in ("direct", "lagged-lu", "petsc"),
-                           "direct | lagged-lu | petsc"),
+    ("solver", "method"): (lambda v: v in ("direct", "lagged-lu", "fieldsplit", "petsc"),
+                           "direct | lagged-lu | fieldsplit | petsc"),
     ("solver", "rtol"): (lambda v: 0 < v < 1, "0 < rtol < 1"),
     ("solver", "refactor_iterations"): (lambda v: v >= 1, "refactor_iterations >= 1"),
 }
@@ -339,6 +354,11 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
                          f"outside [tau_min, tau_max] = [{timing.tau_min!r}, {timing.tau_max!r}]")
     explicit = {(name, key) for name, table in data.items() for key in table}
     model = check_model_conflicts(sections["model"], sections["numerics"], explicit, source)
+    if sections["solver"].method == "fieldsplit" and model.flow == "none":
+        raise InputError(f'{source}: [solver] method = "fieldsplit" with [model] flow = '
+                         '"none": the split separates the tangential velocity from the '
+                         'scalar fields, and this scene has no tangential velocity; use '
+                         '"lagged-lu"')
     return Scene(**{**sections, "model": model}, source=source)
 
 

@@ -314,10 +314,21 @@ class Simulation:
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
-                                       solver.refactor_iterations, solver.petsc_options)
+                                       solver.refactor_iterations, solver.petsc_options,
+                                       splits=self._velocity_and_scalar_rows()
+                                       if solver.method == "fieldsplit" else None)
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}
+
+    def _velocity_and_scalar_rows(self):
+        """The interleaved rows of v* and of the other fields (fieldsplit's two groups)."""
+        slots, start = {}, 0
+        for field, (_, bs) in zip(self.fields, self.maps):
+            slots[field] = range(start, start + bs)
+            start += bs
+        scalars = [slot for field in self.fields if field != "v" for slot in slots[field]]
+        return self.interleaving.slot_rows(slots["v"]), self.interleaving.slot_rows(scalars)
 
     def _assemble_blocks(self):
         """dolfinx's assembly of the field-blocked matrix (the parallel path)."""

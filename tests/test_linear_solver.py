@@ -1,5 +1,6 @@
-"""The lagged-LU solver: one factorisation while the matrix changes slowly, fresh ones
-(with back-off) when it does not, and always the direct solve's answer to rtol."""
+"""The lagged solvers (lagged-lu, and fieldsplit's lagged scalar LU): one factorisation
+while the matrix changes slowly, fresh ones (with back-off) when it does not, and always
+the direct solve's answer to rtol."""
 
 import numpy as np
 import pytest
@@ -28,16 +29,35 @@ def modelled_cost(factorization_cost):
     return lambda fresh, iterations, seconds: factorization_cost * fresh + iterations
 
 
-def solve_sequence(shifts, method, factorization_cost=20.0):
+def two_field_matrix(n: int, theta: float) -> PETSc.Mat:
+    """Two interleaved fields (even rows "v", odd rows "scalars"): within each field a
+    tridiagonal matrix like `matrix`'s (off-diagonals 1.98 cos/sin theta), 0.1 between
+    the fields. The v block's ILU(1) is its LU; the scalar block is what lags."""
+    A = PETSc.Mat().createAIJ([n, n], nnz=5, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        A.setValue(i, i, 4.0)
+        for offset, value in ((-2, -1.98 * np.cos(theta)), (2, 1.98 * np.sin(theta)),
+                              (-1, 0.1), (1, 0.1)):
+            if 0 <= i + offset < n:
+                A.setValue(i, i + offset, value)
+    A.assemble()
+    return A
+
+
+def solve_sequence(shifts, method, factorization_cost=20.0, build=matrix):
     n = 200
-    A = matrix(n, shifts[0])
+    A = build(n, shifts[0])
+    splits = None
+    if method == "fieldsplit":
+        splits = tuple(PETSc.IS().createGeneral(np.arange(slot, n, 2, dtype=PETSc.IntType),
+                                                comm=PETSc.COMM_SELF) for slot in (0, 1))
     solver = MonolithicSolver(A, method, rtol=1e-12, refactor_iterations=8,
-                              step_cost=modelled_cost(factorization_cost))
+                              step_cost=modelled_cost(factorization_cost), splits=splits)
     b = A.createVecLeft()
     b.setArray(np.sin(np.arange(n)))
     solutions, factorizations, iterations = [], [], []
     for shift in shifts:
-        matrix(n, shift).copy(A, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        build(n, shift).copy(A, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         x = A.createVecRight()
         stats = solver.solve(b, x)
         solutions.append(x.array.copy())
@@ -90,27 +110,76 @@ def test_a_drifting_matrix_is_refreshed_before_an_attempt_fails(factorization_co
         assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
 
 
-def test_lagged_lu_run_matches_the_direct_run_to_1e_8():
-    """The fast path against the direct path on a short run of the Killing benchmark
-    (h = 0.2, tau = 0.005, 40 steps into its transient, default rtol 1e-10): after every
-    step V, v and p agree to 1e-8 relative (measured: 3.0e-9), with fewer factorisations
-    than steps (measured: 19 in 40)."""
+def test_fieldsplit_lags_the_scalar_lu_while_the_matrix_changes_slowly():
+    shifts = [0.3 + 1e-4 * k for k in range(10)]
+    split, factorizations, iterations = solve_sequence(shifts, "fieldsplit",
+                                                       build=two_field_matrix)
+    direct, _, _ = solve_sequence(shifts, "direct", build=two_field_matrix)
+    print("iterations per step", iterations)
+    assert factorizations == [1] + [0] * 9
+    for a, b in zip(split, direct):
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+def test_fieldsplit_solves_a_failed_attempt_again_with_a_fresh_scalar_lu():
+    """A radian a step: the lagged scalar LU needs about LAGGED_SPLIT_ITERATIONS, and at
+    some steps more; those steps are solved again after a fresh factorisation (their
+    iterations are the failed attempt's plus the fresh solve's), and all answers are the
+    direct ones."""
+    from fluidsurf.solver.linear_solver import LAGGED_SPLIT_ITERATIONS
+
+    shifts = [float(k) for k in range(12)]
+    split, factorizations, iterations = solve_sequence(shifts, "fieldsplit",
+                                                       build=two_field_matrix)
+    direct, _, _ = solve_sequence(shifts, "direct", build=two_field_matrix)
+    print("iterations per step", iterations, "factorisations", factorizations)
+    retried = [k for k, its in enumerate(iterations) if its > LAGGED_SPLIT_ITERATIONS]
+    assert retried and all(factorizations[k] == 1 for k in retried)
+    for a, b in zip(split, direct):
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+def test_fieldsplit_refreshes_a_drifting_scalar_lu_by_cost():
+    """0.02 a step: the lagged iterations grow (5, 6, 7, ...); the scalar LU is refreshed
+    once a lagged step costs more than the average step since it, before any attempt
+    fails."""
+    from fluidsurf.solver.linear_solver import LAGGED_SPLIT_ITERATIONS
+
+    shifts = [0.3 + 2e-2 * k for k in range(16)]
+    split, factorizations, iterations = solve_sequence(shifts, "fieldsplit",
+                                                       build=two_field_matrix)
+    direct, _, _ = solve_sequence(shifts, "direct", build=two_field_matrix)
+    print("iterations per step", iterations, "factorisations", factorizations)
+    assert 1 < sum(factorizations) < 16
+    assert max(iterations) < LAGGED_SPLIT_ITERATIONS
+    for a, b in zip(split, direct):
+        assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+@pytest.mark.parametrize("method, scene", [("lagged-lu", "killing"), ("fieldsplit", "killing"),
+                                           ("fieldsplit", "perturbed_sphere")])
+def test_fast_run_matches_the_direct_run_to_1e_8(method, scene):
+    """The fast paths against the direct path on short runs (h = 0.2, tau = 0.005, 40
+    steps, default rtol 1e-10): the Killing benchmark's transient and the perturbed
+    sphere's start. After every step V, v and p agree to 1e-8 relative (measured:
+    lagged-lu 3.0e-9 with 19 factorisations; fieldsplit 3.9e-10 and 8 on Killing, 2.7e-10
+    and 1 on the perturbed sphere), with fewer factorisations than steps."""
     from mpi4py import MPI
 
     from conftest import ROOT
     from fluidsurf.solver.scene import load_scene
     from fluidsurf.solver.simulation import Simulation
 
-    runs = {method: Simulation(load_scene(str(ROOT / "demos" / "killing.toml"), [
-        "surface.h=0.2", "time.tau=0.005", f'solver.method="{method}"']), MPI.COMM_SELF)
-        for method in ("direct", "lagged-lu")}
-    direct, lagged = runs["direct"], runs["lagged-lu"]
+    runs = {name: Simulation(load_scene(str(ROOT / "demos" / f"{scene}.toml"), [
+        "surface.h=0.2", "time.tau=0.005", f'solver.method="{name}"']), MPI.COMM_SELF)
+        for name in ("direct", method)}
+    direct, fast = runs["direct"], runs[method]
     worst = 0.0
     for _ in range(40):
         direct.step()
-        lagged.step()
-        for a, b in ((lagged.V, direct.V), (lagged.v, direct.v), (lagged.p, direct.p)):
+        fast.step()
+        for a, b in ((fast.V, direct.V), (fast.v, direct.v), (fast.p, direct.p)):
             worst = max(worst, np.abs(a.x.array - b.x.array).max() / np.abs(b.x.array).max())
-    print("worst relative difference", worst, "factorisations", lagged.solver.total.factorizations)
+    print("worst relative difference", worst, "factorisations", fast.solver.total.factorizations)
     assert worst <= 1e-8
-    assert lagged.solver.total.factorizations < 40 == direct.solver.total.factorizations
+    assert fast.solver.total.factorizations < 40 == direct.solver.total.factorizations

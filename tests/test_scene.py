@@ -54,7 +54,7 @@ def test_single_choices_override_the_preset():
     ({"initial": {"velocity": "spin"}}, ["[initial] velocity", "zero | killing | formula"]),
     ({"initial": {"axis": [0, 0]}}, ["axis needs 3 entries"]),
     ({"output": {"every": 0}}, ["[output] every = 0", "every >= 1"]),
-    ({"solver": {"method": "magic"}}, ["[solver] method", "direct | lagged-lu | petsc"]),
+    ({"solver": {"method": "magic"}}, ["[solver] method", "direct | lagged-lu | fieldsplit | petsc"]),
     ({"model": {"surface": "frozen"}}, ["[model] surface", "evolving | fixed"]),
 ])
 def test_bad_values_name_key_value_and_range(data, words):
@@ -120,6 +120,21 @@ def test_conflicting_model_keys_are_named(model, numerics, words):
     assert message.startswith("conflict.toml: [model] ")
     for word in words:
         assert word in message, message
+
+
+def test_fieldsplit_needs_a_tangential_velocity():
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"model": {"flow": "none"}, "solver": {"method": "fieldsplit"}},
+                        "split.toml")
+    message = str(error.value)
+    for word in ["split.toml", '[solver] method = "fieldsplit"', '[model] flow = "none"']:
+        assert word in message, message
+
+
+def test_the_residual_tolerance_follows_the_method_unless_set():
+    assert scene_from_dict({}).solver.rtol == 1e-10
+    assert scene_from_dict({"solver": {"method": "fieldsplit"}}).solver.rtol == 1e-12
+    assert scene_from_dict({"solver": {"method": "fieldsplit", "rtol": 1e-9}}).solver.rtol == 1e-9
 
 
 @pytest.mark.parametrize("data, words", [

@@ -40,7 +40,7 @@ LEVELS = [(1.3e-1, 3.78e-2), (7.80e-2, 1.36e-2), (4.68e-2, 4.90e-3), (3.34e-2, 2
 QUICK_LEVELS = [(0.2, 0.0179), (0.14, 0.00877), (0.1, 0.00447)]
 #: Sample times of the perturbed-sphere transient (first peak of E_N near t = 0.3).
 SAMPLE_TIMES = (0.1, 0.2, 0.3, 0.5, 1.0)
-SOLVERS = ("direct", "lagged-lu")
+SOLVERS = ("direct", "lagged-lu", "fieldsplit")
 PRESETS = ("converged", "paper")
 
 
@@ -190,7 +190,7 @@ def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.
                 error = float(run["data"]["div_error"][-1])
             elif run["h"] == reference["h"]:
                 # At the reference's own level the difference is only the preset's or
-                # the solver's (lagged-lu: 5e-11), not a discretisation error.
+                # the solver's (lagged-lu, fieldsplit: to their rtol), not a discretisation error.
                 continue
             else:
                 error = transient_error(run, reference)["E_N"]

@@ -140,22 +140,23 @@ class Output:
 class Solver:
     """Linear solver of the monolithic system.
 
-    method: "lagged-lu" (default: GMRES preconditioned by a MUMPS LU of an earlier step,
-        refactorised when that is cheaper or GMRES needs more than
-        `refactor_iterations`; the direct answer to rtol), "fieldsplit" (GMRES with a
-        block Gauss-Seidel preconditioner: ILU(1) on v*, a lagged MUMPS LU on the
-        scalar fields; for fast transients; solver/linear_solver.py), "direct" (MUMPS LU
+    method: "fieldsplit" (the default where there is a tangential velocity: GMRES with a
+        block Gauss-Seidel preconditioner, ILU(1) on v* and a lagged MUMPS LU on the
+        scalar fields), "lagged-lu" (the default with flow = "none": GMRES
+        preconditioned by a MUMPS LU of an earlier step, refactorised when that is
+        cheaper or GMRES needs more than `refactor_iterations`), "direct" (MUMPS LU
         every step, the reference) or "petsc" (only `petsc_options`, prefix-free
-        options).
+        options). The GMRES methods give the direct answer to rtol (the residual's);
+        solver/linear_solver.py has the measurements behind the choice.
     """
 
-    method: str = "lagged-lu"
+    method: str | None = None   # unset: fieldsplit, or lagged-lu without a v (flow = "none")
     rtol: float | None = None   # unset: DEFAULT_RTOL of the method
     refactor_iterations: int = 4
     petsc_options: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
-        if self.rtol is None:
+        if self.rtol is None and self.method is not None:
             object.__setattr__(self, "rtol", DEFAULT_RTOL.get(self.method, 1e-10))
 
 
@@ -354,6 +355,9 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
                          f"outside [tau_min, tau_max] = [{timing.tau_min!r}, {timing.tau_max!r}]")
     explicit = {(name, key) for name, table in data.items() for key in table}
     model = check_model_conflicts(sections["model"], sections["numerics"], explicit, source)
+    if sections["solver"].method is None:
+        sections["solver"] = dataclasses.replace(
+            sections["solver"], method="lagged-lu" if model.flow == "none" else "fieldsplit")
     if sections["solver"].method == "fieldsplit" and model.flow == "none":
         raise InputError(f'{source}: [solver] method = "fieldsplit" with [model] flow = '
                          '"none": the split separates the tangential velocity from the '

@@ -59,11 +59,13 @@ def test_quick_convergence_study_has_second_order_in_h(tmp_path):
     with open(tmp_path / "work_precision_killing.csv") as file:
         points = list(csv.DictReader(file))
     assert {(p["preset"], p["solver"]) for p in points} == {
-        (preset, solver) for preset in ("converged", "paper") for solver in ("direct", "lagged-lu")}
-    # lagged-lu solves to rtol 1e-10: its e equals the direct solve's at each level.
+        (preset, solver) for preset in ("converged", "paper")
+        for solver in ("direct", "lagged-lu", "fieldsplit")}
+    # The GMRES methods solve to rtol (1e-10, 1e-12): their e is the direct solve's.
     by_level = {}
     for point in points:
         by_level.setdefault((point["preset"], point["h"]), {})[point["solver"]] = float(point["error"])
     for errors_of_level in by_level.values():
-        assert errors_of_level["lagged-lu"] == pytest.approx(errors_of_level["direct"], rel=1e-6)
+        for solver in ("lagged-lu", "fieldsplit"):
+            assert errors_of_level[solver] == pytest.approx(errors_of_level["direct"], rel=1e-6)
     assert (tmp_path / "work_precision_killing.png").exists()

@@ -131,10 +131,13 @@ def test_fieldsplit_needs_a_tangential_velocity():
         assert word in message, message
 
 
-def test_the_residual_tolerance_follows_the_method_unless_set():
-    assert scene_from_dict({}).solver.rtol == 1e-10
-    assert scene_from_dict({"solver": {"method": "fieldsplit"}}).solver.rtol == 1e-12
-    assert scene_from_dict({"solver": {"method": "fieldsplit", "rtol": 1e-9}}).solver.rtol == 1e-9
+def test_the_solver_and_its_tolerance_follow_the_scene_unless_set():
+    default = scene_from_dict({}).solver
+    assert (default.method, default.rtol) == ("fieldsplit", 1e-12)
+    no_flow = scene_from_dict({"model": {"flow": "none"}}).solver
+    assert (no_flow.method, no_flow.rtol) == ("lagged-lu", 1e-10)
+    assert scene_from_dict({"solver": {"method": "lagged-lu"}}).solver.rtol == 1e-10
+    assert scene_from_dict({"solver": {"rtol": 1e-9}}).solver.rtol == 1e-9
 
 
 @pytest.mark.parametrize("data, words", [

@@ -3,9 +3,11 @@
 For each mesh size (default: the paper's h = 6.68e-2, 4.68e-2, 3.34e-2, about 3.5k,
 7k and 14k vertices) runs bench/step_cost.py on a scene (default the perturbed
 sphere) serially and under `mpirun -n 2`, and prints one JSON object: per size and
-rank count the unknowns and the median per-step breakdown (geometry, assembly, solve,
-total, output), then the growth exponent of the serial total between consecutive
-sizes (t ~ N^p) and the 2-rank speed-up per size.
+rank count the unknowns, the median per-step breakdown (geometry, assembly, solve,
+total, output), the mean total and the factorisations, then the growth exponent of the
+serial mean total between consecutive sizes (t ~ N^p) and the 2-rank speed-up of the
+mean total per size. (The mean, because the lagged solvers' steps differ: a step that
+refreshes a factorisation costs more than the steps that reuse it.)
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scaling.py [--h 0.0668 0.0468 0.0334]
         [--ranks 1 2] [--steps 10] [--scene demos/killing.toml] [--set solver.method='"direct"']
@@ -70,12 +72,14 @@ def main():
                                  restart)
             runs.append({"h": h, "ranks": ranks, "vertices": cost["vertices"],
                          "unknowns": cost["unknowns"], "median_ms": cost["median_ms"],
+                         "mean_total_ms": cost["mean_total_ms"],
+                         "factorizations": cost["factorizations_in_timed_steps"],
                          "output_step_ms": cost["output_step_ms"]})
             print(f"h = {h:g}, {ranks} rank(s): {cost['unknowns']} unknowns, "
-                  f"{cost['median_ms']['total']} ms/step", file=sys.stderr, flush=True)
+                  f"{cost['mean_total_ms']} ms/step (mean)", file=sys.stderr, flush=True)
     serial = [run for run in runs if run["ranks"] == 1]
     growth = [{"from_unknowns": a["unknowns"], "to_unknowns": b["unknowns"],
-               "exponent": math.log(b["median_ms"]["total"] / a["median_ms"]["total"])
+               "exponent": math.log(b["mean_total_ms"] / a["mean_total_ms"])
                / math.log(b["unknowns"] / a["unknowns"])}
               for a, b in zip(serial, serial[1:])]
     speedup = []
@@ -84,7 +88,7 @@ def main():
             one = next((s for s in serial if s["h"] == run["h"]), None)
             if one:
                 speedup.append({"h": run["h"], "ranks": run["ranks"],
-                                "speedup": one["median_ms"]["total"] / run["median_ms"]["total"]})
+                                "speedup": one["mean_total_ms"] / run["mean_total_ms"]})
     machine = cost.get("cpu"), cost.get("machine")
     print(json.dumps({"benchmark": "step cost scaling", "scene": args.scene,
                       "overrides": args.overrides, "restart": args.restart,

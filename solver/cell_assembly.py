@@ -1,29 +1,83 @@
-"""The serial fast path of the matrix assembly: the cell matrices of every block form
-added straight into the vertex-interleaved CSR matrix that MUMPS factorises.
+"""The fast path of the matrix assembly: the cell matrices of every block form added
+straight into the vertex-interleaved matrix that MUMPS factorises.
 
 dolfinx's block assembly (`assemble_matrix_block`) runs one cell loop per block form
 and inserts through PETSc's local-to-global maps into a field-blocked matrix, which
 VertexInterleaving then copies into vertex order. Here the position of every
-element-matrix entry in the interleaved matrix's value array is found once; each step
-is then FFCx's packed coefficients per form and one C++ loop over the cells
-(fluidsurf.geometry.add_cell_matrices) that calls every form's kernel for a cell and
-scatter-adds, with no index search and no copy. At the paper's resolution (41,436
-unknowns, 11 block forms) that took the matrix from 124-129 ms a step to 37-55 ms
-(bench/step_cost.py, README), with the same values to the last bit.
+element-matrix entry is found once; each step is then FFCx's packed coefficients per
+form and one C++ loop over the cells (fluidsurf.geometry.add_cell_matrices) that calls
+every form's kernel for a cell and writes its entries at their positions, with no index
+search.
 
-Serial only: on a distributed mesh the rows of ghost vertices belong to other ranks,
-and dolfinx's assembly (which communicates them) is used instead.
+- Serial: the positions are in the interleaved CSR matrix's own value array, so there
+  is nothing to copy. At the paper's resolution (41,436 unknowns, 11 block forms) that
+  took the matrix from 124-129 ms a step to 37-55 ms (bench/step_cost.py, README),
+  with the same values to the last bit.
+- Parallel: the rows of ghost vertices belong to other ranks, so the entries are
+  written in cell order into a COO value array and handed to PETSc's COO assembly
+  (MatSetValuesCOO: the summation and the exchange of ghost rows planned once by
+  MatSetPreallocationCOO). petsc4py 3.18 does not wrap those two functions; they are
+  called from libpetsc through cffi.
 """
 
 from __future__ import annotations
 
+import functools
+import glob
+
 import cffi
 import numpy as np
+import petsc4py
 from dolfinx import cpp, fem
+from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
 
 _ffi = cffi.FFI()
+_ffi.cdef("""
+    int MatSetPreallocationCOO(void *A, ptrdiff_t n, int *rows, int *columns);
+    int MatSetValuesCOO(void *A, const double *values, int mode);
+""")
+
+
+@functools.lru_cache(maxsize=None)
+def _libpetsc():
+    """The PETSc library petsc4py runs on (already loaded: dlopen returns it)."""
+    if PETSc.IntType != np.int32 or PETSc.ScalarType != np.float64:
+        raise RuntimeError("the COO assembly is declared for PETSc with 32-bit indices and "
+                           "real double scalars")
+    paths = sorted(glob.glob(f"{petsc4py.get_config()['PETSC_DIR']}/lib/libpetsc*.so*"))
+    if not paths:
+        raise RuntimeError("libpetsc not found under PETSC_DIR "
+                           f"{petsc4py.get_config()['PETSC_DIR']}")
+    return _ffi.dlopen(paths[0])
+
+
+def _check(code: int, call: str) -> None:
+    if code != 0:
+        raise RuntimeError(f"{call} failed with PETSc error code {code}")
+
+
+def coo_matrix(comm, sizes, rows: np.ndarray, columns: np.ndarray) -> PETSc.Mat:
+    """An AIJ matrix whose nonzeros are the (global) entries rows[k], columns[k], set
+    up for set_coo_values (repeated entries are summed; rows of other ranks are sent)."""
+    matrix = PETSc.Mat().create(comm)
+    matrix.setSizes(sizes)
+    matrix.setType(PETSc.Mat.Type.AIJ)
+    rows = np.array(rows, dtype=np.int32)  # copies: PETSc may reorder them
+    columns = np.array(columns, dtype=np.int32)
+    _check(_libpetsc().MatSetPreallocationCOO(
+        _ffi.cast("void *", matrix.handle), len(rows), _ffi.from_buffer("int[]", rows),
+        _ffi.from_buffer("int[]", columns)), "MatSetPreallocationCOO")
+    return matrix
+
+
+def set_coo_values(matrix: PETSc.Mat, values: np.ndarray) -> None:
+    """The matrix's values from a COO value array (INSERT: the sums replace the old
+    values; collective; the matrix is assembled afterwards and its state raised)."""
+    _check(_libpetsc().MatSetValuesCOO(
+        _ffi.cast("void *", matrix.handle), _ffi.from_buffer("double[]", values),
+        PETSc.InsertMode.INSERT_VALUES), "MatSetValuesCOO")
 
 
 def _cell_kernel(form: fem.FormMetaClass) -> int:
@@ -41,7 +95,8 @@ def _cell_kernel(form: fem.FormMetaClass) -> int:
 
 
 class InterleavedCellAssembler:
-    """Assembles a block matrix of forms into the interleaved matrix's value array.
+    """Assembles a block matrix of forms into the interleaved matrix (`matrix`: in
+    serial the interleaving's own, in parallel a COO-assembled one of the same layout).
 
     forms[i][j] (or None) couples field j's trial space to field i's test space;
     `spaces` are the fields' spaces, in the block order that `interleaving` was built
@@ -50,54 +105,80 @@ class InterleavedCellAssembler:
 
     def __init__(self, forms: list[list[fem.FormMetaClass | None]],
                  spaces: list[fem.FunctionSpace], interleaving):
-        if interleaving.values is None:
-            raise ValueError("the fast assembly needs the serial interleaved matrix")
         mesh = spaces[0].mesh
         for space in spaces:
             if space.element.needs_dof_transformations:
                 raise ValueError("the fast assembly takes elements without dof transformations")
-        self.matrix = interleaving.matrix
-        self.values = interleaving.values
         self._x = mesh.geometry.x
         num_cells = mesh.topology.index_map(mesh.topology.dim).size_local
         self._cell_nodes = np.ascontiguousarray(
             mesh.geometry.dofmap.array.reshape(-1, 3)[:num_cells], dtype=np.int32)
         block_sizes = [space.dofmap.index_map_bs for space in spaces]
         width, slots = sum(block_sizes), np.cumsum([0, *block_sizes[:-1]])
-        # Interleaved index of each cell's element dofs, node-major then component (the
-        # order of a blocked element's tensor), per field.
-        element_rows = []
-        for space, bs, slot in zip(spaces, block_sizes, slots):
-            dofs = space.dofmap.list.array.reshape(num_cells, -1).astype(np.int64)
-            element_rows.append((width * dofs[:, :, None] + slot + np.arange(bs)).reshape(
-                num_cells, -1))
+        distributed = mesh.comm.size > 1
+        # Global interleaved index of each cell's element dofs, node-major then component
+        # (the order of a blocked element's tensor), per field: width * vertex + slot +
+        # component, as every rank's interleaved rows are its owned vertices' in order.
+        vertices = []
+        for space in spaces:
+            dofs = space.dofmap.list.array.reshape(num_cells, -1)
+            if distributed:
+                dofs = space.dofmap.index_map.local_to_global(dofs.ravel()).reshape(dofs.shape)
+            vertices.append(dofs.astype(np.int64))
+        if any(not np.array_equal(v, vertices[0]) for v in vertices):
+            raise ValueError("the fields' spaces number the vertices differently")
+        element_rows = [(width * v[:, :, None] + slot + np.arange(bs)).reshape(num_cells, -1)
+                        for v, bs, slot in zip(vertices, block_sizes, slots)]
+        blocks = [(i, j, form) for i, row in enumerate(forms) for j, form in enumerate(row)
+                  if form is not None]
+        self._forms = [form for _, _, form in blocks]
+        self._kernels = [_cell_kernel(form) for form in self._forms]
+        if distributed:
+            self._positions, coo_rows, coo_columns, offset = [], [], [], 0
+            for i, j, _ in blocks:
+                rows, columns = element_rows[i], element_rows[j]
+                entries = rows.shape[1] * columns.shape[1]
+                self._positions.append(np.arange(offset, offset + num_cells * entries,
+                                                 dtype=np.int32).reshape(num_cells, entries))
+                coo_rows.append(np.repeat(rows, columns.shape[1], axis=1).ravel())
+                coo_columns.append(np.tile(columns, rows.shape[1]).ravel())
+                offset += num_cells * entries
+            self._coo = True
+            self.values = np.zeros(offset)
+            self.matrix = coo_matrix(mesh.comm, interleaving.matrix.getSizes(),
+                                     np.concatenate(coo_rows), np.concatenate(coo_columns))
+            return
+        if interleaving.values is None:
+            raise ValueError("the serial fast assembly needs the interleaved CSR arrays")
+        self._coo = False
+        self.matrix = interleaving.matrix
+        self.values = interleaving.values
         indptr, indices, _ = self.matrix.getValuesCSR()
         size = self.matrix.getSize()[0]
         # CSR columns are sorted within each row, so row * size + column is sorted.
         keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(indptr)) * size + indices
-        self._forms, self._kernels, self._positions = [], [], []
-        for i, row in enumerate(forms):
-            for j, form in enumerate(row):
-                if form is None:
-                    continue
-                rows, columns = element_rows[i], element_rows[j]
-                wanted = (rows[:, :, None] * size + columns[:, None, :]).reshape(num_cells, -1)
-                positions = np.searchsorted(keys, wanted)
-                found = positions < len(keys)
-                found[found] = keys[positions[found]] == wanted[found]
-                if not found.all():
-                    raise ValueError(f"block ({i}, {j}) has entries outside the matrix's "
-                                     "nonzero pattern")
-                self._forms.append(form)
-                self._kernels.append(_cell_kernel(form))
-                self._positions.append(positions.astype(np.int32))
+        self._positions = []
+        for i, j, _ in blocks:
+            rows, columns = element_rows[i], element_rows[j]
+            wanted = (rows[:, :, None] * size + columns[:, None, :]).reshape(num_cells, -1)
+            positions = np.searchsorted(keys, wanted)
+            found = positions < len(keys)
+            found[found] = keys[positions[found]] == wanted[found]
+            if not found.all():
+                raise ValueError(f"block ({i}, {j}) has entries outside the matrix's "
+                                 "nonzero pattern")
+            self._positions.append(positions.astype(np.int32))
 
     def assemble(self) -> None:
-        """Zero the values, add every form's cell matrices, mark the matrix changed."""
+        """Every form's cell matrices into the matrix, which is marked changed (its
+        state raised: the PC refactorises)."""
         self.values[:] = 0.0
         geometry_kernels.add_cell_matrices(
             self._kernels,
             [cpp.fem.pack_coefficients(form)[(fem.IntegralType.cell, -1)] for form in self._forms],
             [cpp.fem.pack_constants(form) for form in self._forms],
             self._positions, self._x, self._cell_nodes, self.values)
-        self.matrix.assemble()  # raises the matrix's state: the PC refactorises
+        if self._coo:
+            set_coo_values(self.matrix, self.values)
+        else:
+            self.matrix.assemble()

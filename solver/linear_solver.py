@@ -2,34 +2,37 @@
 
 Methods (scene [solver] method):
     direct     MUMPS LU of every step's matrix (the reference).
-    lagged-lu  (the default) GMRES on the current matrix, right-preconditioned by a
-               MUMPS LU of an earlier step's matrix; when GMRES does not converge within
-               `refactor_iterations`, the step is solved again with a fresh
-               factorisation, and the next 1, 2, 4, ... (at most MAX_BACKOFF) steps are
-               factorised afresh before lagging is tried again. A lagged solve that
-               converges but took longer than the average step since the last
-               factorisation (that factorisation included), or needed all
-               `refactor_iterations`, refreshes it at the next step: the refresh
+    fieldsplit (the default where there is a tangential velocity) GMRES on the current
+               matrix, right-preconditioned by a symmetric block Gauss-Seidel sweep
+               (v*, scalars, v*) over two groups of each vertex's unknowns: the
+               tangential velocity v* (ILU(1) on overlapping blocks, one per rank,
+               rebuilt every step) and the scalar fields V, p, H (MUMPS LU, lagged like
+               lagged-lu's below: refreshed when a lagged step costs more than the
+               average step since that factorisation, or when GMRES does not converge
+               within LAGGED_SPLIT_ITERATIONS). Measured on a transient matrix at the
+               paper's resolution (one core): the scalar block's LU takes 76 ms against
+               410 ms for the whole system's, and it changes slowly even where the whole
+               matrix does not (a 4-step-old one costs 8-16 iterations, where a lagged
+               whole-system LU needs 20-26); V and p must share a block (the pressure is
+               the multiplier of the area constraint: a sweep that separates them
+               diverges). About 10-14 iterations a step, each dominated by the scalar
+               block's triangular solves (9-11 ms).
+    lagged-lu  (the default with flow = "none") GMRES on the current matrix,
+               right-preconditioned by a MUMPS LU of an earlier step's matrix; when
+               GMRES does not converge within `refactor_iterations`, the step is solved
+               again with a fresh factorisation, and the next 1, 2, 4, ... (at most
+               MAX_BACKOFF) steps are factorised afresh before lagging is tried again.
+               A lagged solve that converges but took longer than the average step
+               since the last factorisation (that factorisation included), or needed
+               all `refactor_iterations`, refreshes it at the next step: the refresh
                that keeps the average cost per step lowest while lagged steps grow
                dearer as the matrix drifts (measured wall time, the slowest rank's, so
-               that every rank decides alike). Where the matrix
-               changes slowly (the Killing benchmark's steady rotation) one
-               factorisation serves many steps at 2 iterations each; in a fast transient
-               (the perturbed sphere's first peak, 20-26 iterations) it falls back to
-               a factorisation per step. rtol is on the unpreconditioned residual, so
-               the answer matches the direct solve to that tolerance.
-    fieldsplit GMRES on the current matrix, right-preconditioned by a symmetric block
-               Gauss-Seidel sweep over two groups of each vertex's unknowns: the
-               tangential velocity v* (block ILU(1), rebuilt every step) and the scalar
-               fields V, p, H (MUMPS LU, lagged like lagged-lu's: refreshed when a
-               lagged step costs more than the average step since it, or when GMRES
-               does not converge within LAGGED_SPLIT_ITERATIONS). The two LUs of
-               half-size blocks cost about a third of the whole system's (V and p must
-               share a block: the pressure is the multiplier of the area constraint, so
-               a sweep that separates them diverges), and the scalar block changes
-               slowly even where the whole matrix does not: in the perturbed sphere's
-               transient a 4-step-old scalar LU costs 13-16 iterations against 9-13 for
-               a fresh one, where a lagged whole-system LU needs 20-26.
+               that every rank decides alike). Where the matrix changes slowly (the
+               Killing benchmark's steady rotation) one factorisation serves many steps
+               at 2 iterations each; in a fast transient (the perturbed sphere's first
+               peak, 20-26 iterations) it falls back to a factorisation per step.
+    Both GMRES methods test rtol on the unpreconditioned residual, so the answer is the
+    direct solve's to that tolerance.
     petsc      only the scene's `petsc_options` (prefix-free), for experiments.
 """
 
@@ -66,7 +69,10 @@ FRESH_SPLIT_ITERATIONS = 200
 SPLIT_OPTIONS = {
     "pc_fieldsplit_type": "symmetric_multiplicative",  # v*, scalars, v*
     "fieldsplit_v_ksp_type": "preonly",
-    "fieldsplit_v_pc_type": "bjacobi",  # one block per rank
+    # One block per rank, overlapping by one layer of vertices: without the overlap
+    # (block Jacobi) 2 ranks need 19 iterations where 1 needs 12.5, with it 13.5.
+    "fieldsplit_v_pc_type": "asm",
+    "fieldsplit_v_pc_asm_overlap": 1,
     "fieldsplit_v_sub_pc_type": "ilu",
     "fieldsplit_v_sub_pc_factor_levels": 1,
     "fieldsplit_scalars_ksp_type": "preonly",
@@ -126,6 +132,17 @@ class VertexInterleaving:
         local = np.arange(self.width * self.n_owned)
         rows = start + local[np.isin(local % self.width, list(slots))]
         return PETSc.IS().createGeneral(rows.astype(PETSc.IntType), comm=self.matrix.getComm())
+
+    def use_matrix(self, matrix: PETSc.Mat) -> None:
+        """Take another matrix of the same interleaved layout as the one to solve with
+        (the parallel fast assembly's); the submatrix built here is released."""
+        if matrix is self.matrix:
+            return
+        if (matrix.getSizes() != self.matrix.getSizes()
+                or matrix.getOwnershipRange() != self.matrix.getOwnershipRange()):
+            raise ValueError("the matrix does not have the interleaved layout")
+        self.matrix.destroy()
+        self.matrix = matrix
 
     def update_matrix(self, A: PETSc.Mat) -> None:
         """Copy the block matrix's values into the interleaved one."""

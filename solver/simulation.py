@@ -86,9 +86,10 @@ class StepTimes:
 class Simulation:
     """State, forms and solver of one scene; `step()` advances by tau.
 
-    cell_assembly: in serial, assemble the matrix straight into the interleaved CSR
-        matrix (solver/cell_assembly.py); False uses dolfinx's block assembly and a copy,
-        as in parallel (the two agree to rounding, tests/test_cell_assembly.py).
+    cell_assembly: assemble the matrix straight into the interleaved matrix from one C++
+        cell loop (solver/cell_assembly.py; in parallel through PETSc's COO assembly);
+        False uses dolfinx's block assembly and a copy (the two agree to rounding,
+        tests/test_cell_assembly.py).
     """
 
     def __init__(self, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD,
@@ -307,10 +308,13 @@ class Simulation:
         self._assemble_blocks()  # the interleaved copy takes the assembled nonzero pattern
         self.interleaving = VertexInterleaving(
             self.A, [bs for _, bs in self.maps], self.geometry.n_owned)
-        # Serial: assemble straight into the interleaved matrix (solver/cell_assembly.py);
-        # in parallel, dolfinx's block assembly and a copy each step.
-        self.cell_assembler = (InterleavedCellAssembler(self.a, self.field_spaces, self.interleaving)
-                               if self.comm.size == 1 and self.cell_assembly else None)
+        # Assembly straight into the interleaved matrix (solver/cell_assembly.py), or
+        # dolfinx's block assembly and a copy each step.
+        self.cell_assembler = None
+        if self.cell_assembly:
+            self.cell_assembler = InterleavedCellAssembler(self.a, self.field_spaces,
+                                                           self.interleaving)
+            self.interleaving.use_matrix(self.cell_assembler.matrix)
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,

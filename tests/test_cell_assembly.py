@@ -1,15 +1,19 @@
-"""The serial fast assembly (solver/cell_assembly.py) against dolfinx's block assembly.
+"""The fast assembly (solver/cell_assembly.py) against dolfinx's block assembly.
 
 Both use the same FFCx kernels; the fast path adds the cell matrices straight into the
-vertex-interleaved CSR matrix. For every demo scene the two matrices must have the same
-nonzero pattern and agree to rounding, and a few steps must give the same velocities.
+vertex-interleaved matrix (in serial its CSR arrays, in parallel through PETSc's COO
+assembly). For every demo scene the two matrices must have the same nonzero pattern
+and agree to rounding, and a few serial steps must give the same velocities.
 """
+
+import json
+import sys
 
 import numpy as np
 import pytest
 from mpi4py import MPI
 
-from conftest import ROOT
+from conftest import ROOT, mpirun_command, run_command
 from fluidsurf import geometry
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
@@ -39,6 +43,24 @@ def test_fast_assembly_matches_the_block_assembly(name):
     for a, b in ((fast.V, blocks.V), (fast.v, blocks.v), (fast.p, blocks.p)):
         scale = max(np.abs(b.x.array).max(), 1e-300)
         assert np.abs(a.x.array - b.x.array).max() <= 1e-11 * scale
+
+
+@pytest.mark.mpi
+def test_parallel_fast_assembly_matches_the_block_assembly():
+    """Two ranks, one distributed mesh per scene: the full model, one without bending and
+    a fixed surface (other field sets, so other blocks)."""
+    scenes = [str(ROOT / "demos" / f"{name}.toml")
+              for name in ("perturbed_sphere", "no_bending", "fixed_sphere_stokes")]
+    result = run_command(mpirun_command(2) + [sys.executable, str(ROOT / "tests" /
+                                                                  "mpi_cell_assembly.py"),
+                                              *scenes], timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    lines = [line for line in result.stdout.splitlines() if line.startswith("{")]
+    for scene, comparison in json.loads(lines[-1]).items():
+        print(scene, comparison)
+        assert comparison["fast_path"], scene
+        assert comparison["nonzeros"][0] == comparison["nonzeros"][1] > 0, scene
+        assert comparison["difference"] <= 1e-13, scene
 
 
 def test_add_cell_matrices_refuses_a_position_outside_the_values():

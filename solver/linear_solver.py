@@ -59,7 +59,7 @@ class SolveStats:
 
 
 _solver_numbers = itertools.count()
-#: lagged-lu: the longest run of fresh factorisations between two attempts to lag.
+#: Lagged methods: the longest run of fresh factorisations between two attempts to lag.
 MAX_BACKOFF = 32
 #: fieldsplit: GMRES iterations allowed with a lagged scalar LU before it is refreshed
 #: (and the step solved again), and with a fresh one before the solve has failed.
@@ -187,26 +187,16 @@ class MonolithicSolver:
             pc.setType("lu")
             pc.setFactorSolverType("mumps")
         elif method == "lagged-lu":
-            ksp.setType("gmres")
-            ksp.setGMRESRestart(200)
-            ksp.setPCSide(PETSc.PC.Side.RIGHT)
-            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
             # A lagged attempt stops at refactor_iterations: past that a fresh
             # factorisation is cheaper than more iterations.
-            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=refactor_iterations)
-            ksp.setInitialGuessNonzero(True)
+            _set_gmres(ksp, rtol, refactor_iterations)
             pc.setType("lu")
             pc.setFactorSolverType("mumps")
         elif method == "fieldsplit":
             if splits is None or min(split.getSize() for split in splits) == 0:
                 raise ValueError("fieldsplit needs the rows of the tangential velocity and "
                                  "of at least one scalar field")
-            ksp.setType("gmres")
-            ksp.setGMRESRestart(200)
-            ksp.setPCSide(PETSc.PC.Side.RIGHT)
-            ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
-            ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=FRESH_SPLIT_ITERATIONS)
-            ksp.setInitialGuessNonzero(True)
+            _set_gmres(ksp, rtol, FRESH_SPLIT_ITERATIONS)
             pc.setType("fieldsplit")
             pc.setFieldSplitIS(("v", splits[0]), ("scalars", splits[1]))
         options = PETSc.Options()
@@ -232,9 +222,9 @@ class MonolithicSolver:
             fresh.setOperators(A)
             self._fresh_ksp = fresh
         self._factored = False
-        self._direct_steps_left = 0   # lagged-lu: steps to factorise before lagging again
+        self._direct_steps_left = 0   # lagged methods: steps to factorise before lagging again
         self._backoff = 1
-        # lagged-lu: cost and steps since the last fresh factorisation (included). The
+        # Lagged methods: cost and steps since the last fresh factorisation (included). The
         # cost of a solve is its wall time unless `step_cost(fresh, iterations, seconds)`
         # models it (deterministic tests of the policy).
         self._cycle_seconds, self._cycle_steps = 0.0, 0
@@ -262,7 +252,7 @@ class MonolithicSolver:
         """Solve A x = b (x holds the initial guess); raises SolverFailure.
 
         same_matrix: A has not changed since the last solve (a second right-hand side
-        in the same step), so lagged-lu neither refactorises nor counts an attempt.
+        in the same step), so a lagged method neither refactorises nor counts an attempt.
         """
         stats = SolveStats()
         pc = self._lagged_pc
@@ -326,6 +316,16 @@ class MonolithicSolver:
             raise SolverFailure("the solution has non-finite entries (MUMPS reports success "
                                 "with NaNs on a singular or overflowing system)")
         return stats
+
+
+def _set_gmres(ksp: PETSc.KSP, rtol: float, max_it: int) -> None:
+    """GMRES, right-preconditioned (so rtol is on the true residual), from the guess in x."""
+    ksp.setType("gmres")
+    ksp.setGMRESRestart(200)
+    ksp.setPCSide(PETSc.PC.Side.RIGHT)
+    ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+    ksp.setTolerances(rtol=rtol, atol=1e-50, max_it=max_it)
+    ksp.setInitialGuessNonzero(True)
 
 
 def _reason_name(reason: int) -> str:

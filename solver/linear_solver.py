@@ -58,6 +58,15 @@ class SolveStats:
     reason: int = 0
 
 
+@dataclasses.dataclass
+class _StepCost:
+    """A lagged method's step: fresh factorisation or lagged, its cost (all its solves)
+    and its first solve's GMRES iterations."""
+    fresh: bool
+    seconds: float
+    iterations: int
+
+
 _solver_numbers = itertools.count()
 #: Lagged methods: the longest run of fresh factorisations between two attempts to lag.
 MAX_BACKOFF = 32
@@ -228,8 +237,27 @@ class MonolithicSolver:
         # cost of a solve is its wall time unless `step_cost(fresh, iterations, seconds)`
         # models it (deterministic tests of the policy).
         self._cycle_seconds, self._cycle_steps = 0.0, 0
+        self._step: _StepCost | None = None  # the step being solved, booked at the next
         self._step_cost = step_cost or (lambda fresh, iterations, seconds: seconds)
         self._comm = A.getComm().tompi4py()
+
+    def _close_step(self) -> None:
+        """Book the finished step (all its solves) in its factorisation's cycle: a fresh
+        step opens a cycle; a lagged step that cost more than the cycle's average step
+        (itself included), or needed all `_attempt_limit` iterations (the next attempt
+        would likely fail), refreshes the factorisation at the next step. Deciding on
+        the whole step counts the volume multiplier's second solve on both sides."""
+        step, self._step = self._step, None
+        if step is None:
+            return
+        if step.fresh:
+            self._cycle_seconds, self._cycle_steps = step.seconds, 1
+            return
+        self._cycle_seconds += step.seconds
+        self._cycle_steps += 1
+        if (step.seconds > self._cycle_seconds / self._cycle_steps
+                or step.iterations >= self._attempt_limit):
+            self._direct_steps_left = max(self._direct_steps_left, 1)
 
     def _slowest_rank(self, seconds: float) -> float:
         return self._comm.allreduce(seconds, op=MPI.MAX) if self._comm.size > 1 else seconds
@@ -257,6 +285,8 @@ class MonolithicSolver:
         stats = SolveStats()
         pc = self._lagged_pc
         if self.method in ("lagged-lu", "fieldsplit"):
+            if not same_matrix:
+                self._close_step()
             lagging = self._factored and (same_matrix or self._direct_steps_left == 0)
             pc.setReusePreconditioner(lagging)
             if not lagging:
@@ -269,10 +299,10 @@ class MonolithicSolver:
             stats.iterations += its
             seconds = self._step_cost(not lagging, its,
                                       self._slowest_rank(time.perf_counter() - start))
-            if not lagging:
-                self._cycle_seconds, self._cycle_steps = seconds, 1
-            elif not attempt:
-                self._cycle_seconds += seconds  # a second right-hand side of this step
+            if same_matrix:
+                self._step.seconds += seconds  # a second right-hand side of this step
+            else:
+                self._step = _StepCost(fresh=not lagging, seconds=seconds, iterations=its)
             if attempt:
                 if reason <= 0:
                     # The lagged factorisation no longer fits: refactorise and solve again,
@@ -285,21 +315,12 @@ class MonolithicSolver:
                     start = time.perf_counter()
                     reason, its = self._solve_lagged(b, x, False, False)
                     stats.iterations += its
-                    self._cycle_seconds = self._step_cost(
-                        True, its, self._slowest_rank(time.perf_counter() - start))
-                    self._cycle_steps = 1
+                    self._step = _StepCost(fresh=True, iterations=its, seconds=self._step_cost(
+                        True, its, self._slowest_rank(time.perf_counter() - start)))
                     self._direct_steps_left = self._backoff
                     self._backoff = min(2 * self._backoff, MAX_BACKOFF)
                 else:
                     self._backoff = 1
-                    self._cycle_seconds += seconds
-                    self._cycle_steps += 1
-                    if (seconds > self._cycle_seconds / self._cycle_steps
-                            or its >= self._attempt_limit):
-                        # Converged, but dearer than the average step of this
-                        # factorisation's cycle, or only just within the limit (the next
-                        # attempt would likely fail): refresh at the next step.
-                        self._direct_steps_left = 1
                 guess.destroy()
             self._factored = True
         else:

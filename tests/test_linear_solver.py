@@ -44,7 +44,10 @@ def two_field_matrix(n: int, theta: float) -> PETSc.Mat:
     return A
 
 
-def solve_sequence(shifts, method, factorization_cost=20.0, build=matrix):
+def solve_sequence(shifts, method, factorization_cost=20.0, build=matrix, second_rhs=False):
+    """Solve A(shift) x = b for each shift in turn (and, with second_rhs, a second
+    right-hand side with the same matrix, as the volume multiplier does): the solutions,
+    and per step the factorisations and the first solve's iterations."""
     n = 200
     A = build(n, shifts[0])
     splits = None
@@ -60,6 +63,8 @@ def solve_sequence(shifts, method, factorization_cost=20.0, build=matrix):
         build(n, shift).copy(A, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         x = A.createVecRight()
         stats = solver.solve(b, x)
+        if second_rhs:
+            solver.solve(b, A.createVecRight(), same_matrix=True)
         solutions.append(x.array.copy())
         factorizations.append(stats.factorizations)
         iterations.append(stats.iterations)
@@ -108,6 +113,20 @@ def test_a_drifting_matrix_is_refreshed_before_an_attempt_fails(factorization_co
     assert max(iterations) <= 8
     for a, b in zip(lagged, direct):
         assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
+
+
+def test_the_refresh_rule_counts_a_second_right_hand_side_in_its_step():
+    """With the volume multiplier's second solve a lagged step pays its iterations twice
+    and a fresh one its factorisation once (the fresh LU solves the second in one
+    iteration). At a factorisation cost of 8 iterations and the drift of the test above
+    (lagged iterations 6, 7, 8) the cheapest cycle then refreshes every second step
+    (10 + 12 over 2 steps against 10 + 12 + 13 + 15 over 4); without the second solve
+    every fourth (9 + 6 + 7 + 8 over 4 against 9 + 6 over 2)."""
+    shifts = [0.3 + 2e-2 * k for k in range(16)]
+    _, single, _ = solve_sequence(shifts, "lagged-lu", 8.0)
+    _, double, _ = solve_sequence(shifts, "lagged-lu", 8.0, second_rhs=True)
+    assert single == [1, 0, 0, 0] * 4
+    assert double == [1, 0] * 8
 
 
 def test_fieldsplit_lags_the_scalar_lu_while_the_matrix_changes_slowly():

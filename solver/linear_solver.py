@@ -210,6 +210,9 @@ class MonolithicSolver:
             pc.setFieldSplitIS(("v", splits[0]), ("scalars", splits[1]))
         options = PETSc.Options()
         defaults = SPLIT_OPTIONS if method == "fieldsplit" else {}
+        # Kept until the first solve has read them (sub-solvers and MUMPS read theirs at
+        # their first set-up), then deleted: PETSc's options database holds 512.
+        self._option_names = [f"{prefix}{key}" for key in {**defaults, **(petsc_options or {})}]
         for key, value in {**defaults, **(petsc_options or {})}.items():
             options[f"{prefix}{key}"] = value
         ksp.setFromOptions()
@@ -282,6 +285,15 @@ class MonolithicSolver:
         same_matrix: A has not changed since the last solve (a second right-hand side
         in the same step), so a lagged method neither refactorises nor counts an attempt.
         """
+        try:
+            return self._solve(b, x, same_matrix)
+        finally:
+            options = PETSc.Options()
+            for name in self._option_names:
+                options.delValue(name)
+            self._option_names = []
+
+    def _solve(self, b: PETSc.Vec, x: PETSc.Vec, same_matrix: bool) -> SolveStats:
         stats = SolveStats()
         pc = self._lagged_pc
         if self.method in ("lagged-lu", "fieldsplit"):

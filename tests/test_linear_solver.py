@@ -203,3 +203,24 @@ def test_fast_run_matches_the_direct_run_to_1e_8(method, scene):
     print("worst relative difference", worst, "factorisations", fast.solver.total.factorizations)
     assert worst <= 1e-8
     assert fast.solver.total.factorizations < 40 == direct.solver.total.factorizations
+
+
+def test_solvers_read_their_options_and_leave_none_behind():
+    """Each solver's options (fieldsplit's sub-solvers, a scene's petsc_options) live
+    under its own prefix until its first solve has read them: PETSc's options database
+    holds 512, which a test session's hundreds of solvers would otherwise exhaust."""
+    n = 40
+    splits = tuple(PETSc.IS().createGeneral(np.arange(slot, n, 2, dtype=PETSc.IntType),
+                                            comm=PETSc.COMM_SELF) for slot in (0, 1))
+    before = len(PETSc.Options().getAll())
+    for _ in range(80):  # 80 x 10 options would overflow the database
+        A = two_field_matrix(n, 0.3)
+        solver = MonolithicSolver(A, "fieldsplit", splits=splits,
+                                  petsc_options={"fieldsplit_v_sub_pc_type": "sor"})
+        b = A.createVecLeft()
+        b.set(1.0)
+        solver.solve(b, A.createVecRight())
+    velocity, scalars = solver.ksp.getPC().getFieldSplitSubKSP()
+    assert velocity.getPC().getType() == "asm" and scalars.getPC().getType() == "lu"
+    assert velocity.getPC().getASMSubKSP()[0].getPC().getType() == "sor"  # the override
+    assert len(PETSc.Options().getAll()) == before

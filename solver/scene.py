@@ -163,7 +163,7 @@ class Solver:
 #: Relative residual tolerance per method when the scene sets none. lagged-lu's
 #: LU-preconditioned GMRES overshoots 1e-10 by orders of magnitude in its last iteration;
 #: fieldsplit contracts the residual about 10x an iteration and stops just below it, so
-#: at 1e-10 a 40-step Killing run drifts 2e-7 from the direct one (p), at 1e-12 1e-9
+#: at 1e-10 a 40-step Killing run drifts 2e-7 from the direct one (p), at 1e-12 2e-9
 #: (tests/test_linear_solver.py), for one or two more iterations a step.
 DEFAULT_RTOL = {"fieldsplit": 1e-12}
 

@@ -14,8 +14,8 @@ search.
   took the matrix from 124-129 ms a step to 37-55 ms (bench/step_cost.py, README),
   with the same values to the last bit.
 - Parallel: the rows of ghost vertices belong to other ranks, so the entries are
-  written in cell order into a COO value array and handed to PETSc's COO assembly
-  (MatSetValuesCOO: the summation and the exchange of ghost rows planned once by
+  summed into a value array of the rank's distinct (row, column) pairs and handed to
+  PETSc's COO assembly (MatSetValuesCOO: the exchange of ghost rows planned once by
   MatSetPreallocationCOO). petsc4py 3.18 does not wrap those two functions; they are
   called from libpetsc through cffi.
 """
@@ -134,19 +134,25 @@ class InterleavedCellAssembler:
         self._forms = [form for _, _, form in blocks]
         self._kernels = [_cell_kernel(form) for form in self._forms]
         if distributed:
-            self._positions, coo_rows, coo_columns, offset = [], [], [], 0
-            for i, j, _ in blocks:
-                rows, columns = element_rows[i], element_rows[j]
-                entries = rows.shape[1] * columns.shape[1]
-                self._positions.append(np.arange(offset, offset + num_cells * entries,
-                                                 dtype=np.int32).reshape(num_cells, entries))
-                coo_rows.append(np.repeat(rows, columns.shape[1], axis=1).ravel())
-                coo_columns.append(np.tile(columns, rows.shape[1]).ravel())
-                offset += num_cells * entries
+            # Each entry's position is its (row, column) pair's among this rank's distinct
+            # pairs: the cell loop sums what the rank's own cells share, so PETSc's COO
+            # assembly gets each pair once (at 13k vertices on 2 ranks 1.2M instead
+            # of 3M entries a rank: 3-9 ms instead of 19-23).
+            size = interleaving.matrix.getSize()[0]
+            keys = [(rows[:, :, None] * size + columns[:, None, :]).reshape(num_cells, -1)
+                    for rows, columns in ((element_rows[i], element_rows[j])
+                                          for i, j, _ in blocks)]
+            pairs, inverse = np.unique(np.concatenate([k.ravel() for k in keys]),
+                                       return_inverse=True)
+            self._positions, offset = [], 0
+            for k in keys:
+                self._positions.append(
+                    inverse[offset:offset + k.size].astype(np.int32).reshape(k.shape))
+                offset += k.size
             self._coo = True
-            self.values = np.zeros(offset)
+            self.values = np.zeros(len(pairs))
             self.matrix = coo_matrix(mesh.comm, interleaving.matrix.getSizes(),
-                                     np.concatenate(coo_rows), np.concatenate(coo_columns))
+                                     pairs // size, pairs % size)
             return
         if interleaving.values is None:
             raise ValueError("the serial fast assembly needs the interleaved CSR arrays")

@@ -114,7 +114,9 @@ class InterleavedCellAssembler:
         self._cell_nodes = np.ascontiguousarray(
             mesh.geometry.dofmap.array.reshape(-1, 3)[:num_cells], dtype=np.int32)
         block_sizes = [space.dofmap.index_map_bs for space in spaces]
-        width, slots = sum(block_sizes), np.cumsum([0, *block_sizes[:-1]])
+        if block_sizes != [len(slot) for slot in interleaving.slots]:
+            raise ValueError("the spaces do not match the interleaving's fields")
+        width = sum(block_sizes)
         distributed = mesh.comm.size > 1
         # Global interleaved index of each cell's element dofs, node-major then component
         # (the order of a blocked element's tensor), per field: width * vertex + slot +
@@ -127,21 +129,21 @@ class InterleavedCellAssembler:
             vertices.append(dofs.astype(np.int64))
         if any(not np.array_equal(v, vertices[0]) for v in vertices):
             raise ValueError("the fields' spaces number the vertices differently")
-        element_rows = [(width * v[:, :, None] + slot + np.arange(bs)).reshape(num_cells, -1)
-                        for v, bs, slot in zip(vertices, block_sizes, slots)]
+        element_rows = [(width * v[:, :, None] + np.asarray(slot)).reshape(num_cells, -1)
+                        for v, slot in zip(vertices, interleaving.slots)]
         blocks = [(i, j, form) for i, row in enumerate(forms) for j, form in enumerate(row)
                   if form is not None]
         self._forms = [form for _, _, form in blocks]
         self._kernels = [_cell_kernel(form) for form in self._forms]
+        # Every block's element-matrix entries as row * size + column (global), per cell.
+        size = interleaving.matrix.getSize()[0]
+        keys = [(element_rows[i][:, :, None] * size + element_rows[j][:, None, :])
+                .reshape(num_cells, -1) for i, j, _ in blocks]
         if distributed:
             # Each entry's position is its (row, column) pair's among this rank's distinct
             # pairs: the cell loop sums what the rank's own cells share, so PETSc's COO
             # assembly gets each pair once (at 13k vertices on 2 ranks 1.2M instead
             # of 3M entries a rank: 3-9 ms instead of 19-23).
-            size = interleaving.matrix.getSize()[0]
-            keys = [(rows[:, :, None] * size + columns[:, None, :]).reshape(num_cells, -1)
-                    for rows, columns in ((element_rows[i], element_rows[j])
-                                          for i, j, _ in blocks)]
             pairs, inverse = np.unique(np.concatenate([k.ravel() for k in keys]),
                                        return_inverse=True)
             self._positions, offset = [], 0
@@ -160,16 +162,13 @@ class InterleavedCellAssembler:
         self.matrix = interleaving.matrix
         self.values = interleaving.values
         indptr, indices, _ = self.matrix.getValuesCSR()
-        size = self.matrix.getSize()[0]
         # CSR columns are sorted within each row, so row * size + column is sorted.
-        keys = np.repeat(np.arange(size, dtype=np.int64), np.diff(indptr)) * size + indices
+        pattern = np.repeat(np.arange(size, dtype=np.int64), np.diff(indptr)) * size + indices
         self._positions = []
-        for i, j, _ in blocks:
-            rows, columns = element_rows[i], element_rows[j]
-            wanted = (rows[:, :, None] * size + columns[:, None, :]).reshape(num_cells, -1)
-            positions = np.searchsorted(keys, wanted)
-            found = positions < len(keys)
-            found[found] = keys[positions[found]] == wanted[found]
+        for (i, j, _), wanted in zip(blocks, keys):
+            positions = np.searchsorted(pattern, wanted)
+            found = positions < len(pattern)
+            found[found] = pattern[positions[found]] == wanted[found]
             if not found.all():
                 raise ValueError(f"block ({i}, {j}) has entries outside the matrix's "
                                  "nonzero pattern")

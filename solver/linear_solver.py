@@ -104,12 +104,13 @@ class VertexInterleaving:
 
     def __init__(self, A: PETSc.Mat, block_sizes: list[int], n_owned: int):
         width = sum(block_sizes)
+        # slots[f]: the places of field f's components within each vertex's unknowns.
+        starts = np.cumsum([0, *block_sizes[:-1]])
+        self.slots = [range(start, start + bs) for start, bs in zip(starts, block_sizes)]
         new_of_old = []
-        slot = 0
-        for bs in block_sizes:
+        for bs, slot in zip(block_sizes, self.slots):
             vertex, component = np.divmod(np.arange(bs * n_owned), bs)
-            new_of_old.append(width * vertex + slot + component)
-            slot += bs
+            new_of_old.append(width * vertex + slot.start + component)
         # order[k]: the block system's local index of the k-th interleaved unknown.
         self.order = np.argsort(np.concatenate(new_of_old)).astype(PETSc.IntType)
         start = A.getOwnershipRange()[0]
@@ -185,7 +186,6 @@ class MonolithicSolver:
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
-        self.refactor_iterations = refactor_iterations
         self.total = SolveStats()
         ksp = PETSc.KSP().create(A.getComm())
         ksp.setOptionsPrefix(prefix)

@@ -327,15 +327,13 @@ class Simulation:
 
     def _velocity_and_scalar_rows(self):
         """The interleaved rows of v* and of the other fields (fieldsplit's two groups)."""
-        slots, start = {}, 0
-        for field, (_, bs) in zip(self.fields, self.maps):
-            slots[field] = range(start, start + bs)
-            start += bs
+        slots = dict(zip(self.fields, self.interleaving.slots))
         scalars = [slot for field in self.fields if field != "v" for slot in slots[field]]
         return self.interleaving.slot_rows(slots["v"]), self.interleaving.slot_rows(scalars)
 
     def _assemble_blocks(self):
-        """dolfinx's assembly of the field-blocked matrix (the parallel path)."""
+        """dolfinx's assembly of the field-blocked matrix (without the fast assembly; at
+        set-up it gives the interleaved matrix its nonzero pattern)."""
         self.A.zeroEntries()
         assemble_matrix_block(self.A, self.a)
         self.A.assemble()

@@ -16,68 +16,17 @@ search.
 - Parallel: the rows of ghost vertices belong to other ranks, so the entries are
   summed into a value array of the rank's distinct (row, column) pairs and handed to
   PETSc's COO assembly (MatSetValuesCOO: the exchange of ghost rows planned once by
-  MatSetPreallocationCOO). petsc4py 3.18 does not wrap those two functions; they are
-  called from libpetsc through cffi.
+  MatSetPreallocationCOO; solver/petsc_capi.py, as petsc4py 3.18 does not wrap them).
 """
 
 from __future__ import annotations
 
-import functools
-import glob
-
-import cffi
 import numpy as np
-import petsc4py
 from dolfinx import cpp, fem
 from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
-
-_ffi = cffi.FFI()
-_ffi.cdef("""
-    int MatSetPreallocationCOO(void *A, ptrdiff_t n, int *rows, int *columns);
-    int MatSetValuesCOO(void *A, const double *values, int mode);
-""")
-
-
-@functools.lru_cache(maxsize=None)
-def _libpetsc():
-    """The PETSc library petsc4py runs on (already loaded: dlopen returns it)."""
-    if PETSc.IntType != np.int32 or PETSc.ScalarType != np.float64:
-        raise RuntimeError("the COO assembly is declared for PETSc with 32-bit indices and "
-                           "real double scalars")
-    paths = sorted(glob.glob(f"{petsc4py.get_config()['PETSC_DIR']}/lib/libpetsc*.so*"))
-    if not paths:
-        raise RuntimeError("libpetsc not found under PETSC_DIR "
-                           f"{petsc4py.get_config()['PETSC_DIR']}")
-    return _ffi.dlopen(paths[0])
-
-
-def _check(code: int, call: str) -> None:
-    if code != 0:
-        raise RuntimeError(f"{call} failed with PETSc error code {code}")
-
-
-def coo_matrix(comm, sizes, rows: np.ndarray, columns: np.ndarray) -> PETSc.Mat:
-    """An AIJ matrix whose nonzeros are the (global) entries rows[k], columns[k], set
-    up for set_coo_values (repeated entries are summed; rows of other ranks are sent)."""
-    matrix = PETSc.Mat().create(comm)
-    matrix.setSizes(sizes)
-    matrix.setType(PETSc.Mat.Type.AIJ)
-    rows = np.array(rows, dtype=np.int32)  # copies: PETSc may reorder them
-    columns = np.array(columns, dtype=np.int32)
-    _check(_libpetsc().MatSetPreallocationCOO(
-        _ffi.cast("void *", matrix.handle), len(rows), _ffi.from_buffer("int[]", rows),
-        _ffi.from_buffer("int[]", columns)), "MatSetPreallocationCOO")
-    return matrix
-
-
-def set_coo_values(matrix: PETSc.Mat, values: np.ndarray) -> None:
-    """The matrix's values from a COO value array (INSERT: the sums replace the old
-    values; collective; the matrix is assembled afterwards and its state raised)."""
-    _check(_libpetsc().MatSetValuesCOO(
-        _ffi.cast("void *", matrix.handle), _ffi.from_buffer("double[]", values),
-        PETSc.InsertMode.INSERT_VALUES), "MatSetValuesCOO")
+from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values
 
 
 def _cell_kernel(form: fem.FormMetaClass) -> int:
@@ -91,7 +40,7 @@ def _cell_kernel(form: fem.FormMetaClass) -> int:
     integral = ufcx.integrals(0)[0]
     if integral.needs_facet_permutations:
         raise ValueError("the fast assembly does not apply facet permutations")
-    return int(_ffi.cast("uintptr_t", integral.tabulate_tensor_float64))
+    return int(ffi.cast("uintptr_t", integral.tabulate_tensor_float64))
 
 
 class InterleavedCellAssembler:

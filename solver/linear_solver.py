@@ -38,9 +38,11 @@ Methods (scene [solver] method):
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import itertools
 import time
+import weakref
 
 import numpy as np
 from mpi4py import MPI
@@ -78,13 +80,25 @@ FRESH_SPLIT_ITERATIONS = 200
 SPLIT_OPTIONS = {
     "pc_fieldsplit_type": "symmetric_multiplicative",  # v*, scalars, v*
     "fieldsplit_v_ksp_type": "preonly",
-    # One block per rank, overlapping by one layer of vertices: without the overlap
-    # (block Jacobi) 2 ranks need 19 iterations where 1 needs 12.5, with it 13.5.
+    "fieldsplit_scalars_ksp_type": "preonly",
+}
+#: One rank: v* by ILU(1); the scalar block by PETSc's LU of vertex blocks in METIS's
+#: nested-dissection order (solver/block_lu.py: its triangular solve, paid every
+#: iteration, is 5x faster than MUMPS's).
+SERIAL_SPLIT_OPTIONS = {
+    "fieldsplit_v_pc_type": "ilu",
+    "fieldsplit_v_pc_factor_levels": 1,
+    "fieldsplit_scalars_pc_type": "python",
+    "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU",
+}
+#: Several ranks: v* by ILU(1) on one block per rank overlapping by one layer of vertices
+#: (without the overlap, block Jacobi, 2 ranks need 19 iterations where 1 needs 12.5;
+#: with it 13.5); the scalar block by MUMPS's distributed LU.
+PARALLEL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "asm",
     "fieldsplit_v_pc_asm_overlap": 1,
     "fieldsplit_v_sub_pc_type": "ilu",
     "fieldsplit_v_sub_pc_factor_levels": 1,
-    "fieldsplit_scalars_ksp_type": "preonly",
     "fieldsplit_scalars_pc_type": "lu",
     "fieldsplit_scalars_pc_factor_mat_solver_type": "mumps",
 }
@@ -169,6 +183,18 @@ class VertexInterleaving:
         block.array[self.order] = interleaved.array_r
 
 
+#: Solvers not yet destroyed. PETSc objects still alive when the interpreter finalises
+#: are destroyed later, by PetscFinalize; a python PC (solver/block_lu.py) in them then
+#: calls into a finalised interpreter and crashes the exit. So they go before it.
+_live_solvers: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _destroy_live_solvers() -> None:
+    for solver in list(_live_solvers):
+        solver.destroy()
+
+
 class MonolithicSolver:
     """A KSP for the block matrix A, set up once and reused every step.
 
@@ -180,9 +206,9 @@ class MonolithicSolver:
     def __init__(self, A: PETSc.Mat, method: str = "lagged-lu", rtol: float = 1e-10,
                  refactor_iterations: int = 4, petsc_options: dict | None = None,
                  prefix: str | None = None, step_cost=None,
-                 splits: tuple[PETSc.IS, PETSc.IS] | None = None):
+                 splits: tuple[PETSc.IS, PETSc.IS] | None = None, scalars_per_vertex: int = 1):
         """splits (fieldsplit only): the rows of the tangential velocity and of the
-        scalar fields."""
+        scalar fields, the latter `scalars_per_vertex` consecutive rows per vertex."""
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
@@ -209,7 +235,11 @@ class MonolithicSolver:
             pc.setType("fieldsplit")
             pc.setFieldSplitIS(("v", splits[0]), ("scalars", splits[1]))
         options = PETSc.Options()
-        defaults = SPLIT_OPTIONS if method == "fieldsplit" else {}
+        defaults = {}
+        if method == "fieldsplit":
+            serial = A.getComm().getSize() == 1
+            defaults = {**SPLIT_OPTIONS, **(SERIAL_SPLIT_OPTIONS if serial else PARALLEL_SPLIT_OPTIONS),
+                        "fieldsplit_scalars_pc_vertex_block_size": scalars_per_vertex}
         # Kept until the first solve has read them (sub-solvers and MUMPS read theirs at
         # their first set-up), then deleted: PETSc's options database holds 512.
         self._option_names = [f"{prefix}{key}" for key in {**defaults, **(petsc_options or {})}]
@@ -243,6 +273,14 @@ class MonolithicSolver:
         self._step: _StepCost | None = None  # the step being solved, booked at the next
         self._step_cost = step_cost or (lambda fresh, iterations, seconds: seconds)
         self._comm = A.getComm().tompi4py()
+        _live_solvers.add(self)
+
+    def destroy(self) -> None:
+        """Release the PETSc objects (also done at exit)."""
+        for obj in (self._lagged_pc, self._fresh_ksp, self.ksp):
+            if obj is not None:
+                obj.destroy()
+        _live_solvers.discard(self)
 
     def _close_step(self) -> None:
         """Book the finished step (all its solves) in its factorisation's cycle: a fresh

@@ -317,10 +317,11 @@ class Simulation:
             self.interleaving.use_matrix(self.cell_assembler.matrix)
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
+        splits = self._velocity_and_scalar_rows() if solver.method == "fieldsplit" else None
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
-                                       splits=self._velocity_and_scalar_rows()
-                                       if solver.method == "fieldsplit" else None)
+                                       splits=splits,
+                                       scalars_per_vertex=sum(f != "v" for f in self.fields))
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
+from fluidsurf.solver.block_lu import VertexBlockLU
 from fluidsurf.solver.linear_solver import MonolithicSolver
 
 
@@ -213,14 +214,15 @@ def test_solvers_read_their_options_and_leave_none_behind():
     splits = tuple(PETSc.IS().createGeneral(np.arange(slot, n, 2, dtype=PETSc.IntType),
                                             comm=PETSc.COMM_SELF) for slot in (0, 1))
     before = len(PETSc.Options().getAll())
-    for _ in range(80):  # 80 x 10 options would overflow the database
+    for _ in range(80):  # 80 x 8 options would overflow the database
         A = two_field_matrix(n, 0.3)
         solver = MonolithicSolver(A, "fieldsplit", splits=splits,
-                                  petsc_options={"fieldsplit_v_sub_pc_type": "sor"})
+                                  petsc_options={"fieldsplit_v_pc_type": "sor"})
         b = A.createVecLeft()
         b.set(1.0)
         solver.solve(b, A.createVecRight())
     velocity, scalars = solver.ksp.getPC().getFieldSplitSubKSP()
-    assert velocity.getPC().getType() == "asm" and scalars.getPC().getType() == "lu"
-    assert velocity.getPC().getASMSubKSP()[0].getPC().getType() == "sor"  # the override
+    assert velocity.getPC().getType() == "sor"  # the override
+    assert scalars.getPC().getType() == "python"
+    assert isinstance(scalars.getPC().getPythonContext(), VertexBlockLU)
     assert len(PETSc.Options().getAll()) == before

@@ -1,0 +1,159 @@
+"""The scalar block's exact solve on one rank: a LU of vertex blocks in a nested-
+dissection order.
+
+fieldsplit (solver/linear_solver.py) applies an exact solve of the block of the scalar
+fields (V, p, H: one small dense block per pair of neighbouring vertices) once per GMRES
+iteration, and refactorises it only when the lagged factors cost more than they save.
+So the triangular solves, not the factorisation, dominate: at the paper's resolution
+(20,721 scalar unknowns) MUMPS's solve phase takes 10-11 ms for 4.5M factor entries,
+about a fifth of the memory bandwidth of this machine, while PETSc's own block-CSR
+(BAIJ) triangular solve on a METIS nested-dissection ordering of the vertices reads its
+4.0M entries in 2.1 ms. Its factorisation is slower than MUMPS's (246 ms against 88:
+no dense supernodes), a cost paid only at refreshes (measurements in the README).
+
+METIS_NodeND (libmetis, a dependency of PETSc's SuiteSparse and of gmsh) is called
+through cffi on the vertex graph; the matrix is permuted once into that order, so that
+PETSc factorises it with its natural-ordering BAIJ kernels and no permutation. Each
+vertex's block is inverted whole (block pivoting), as the no-pivoting LU needs: the
+scalar fields of one vertex are coupled (p's diagonal entry alone is zero).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import cffi
+import numpy as np
+from petsc4py import PETSc
+
+from fluidsurf.solver.linear_solver import SolverFailure
+from fluidsurf.solver.petsc_capi import failed_reason
+
+_ffi = cffi.FFI()
+_ffi.cdef("""
+    int METIS_SetDefaultOptions(int32_t *options);
+    int METIS_NodeND(int32_t *nvtxs, int32_t *xadj, int32_t *adjncy, int32_t *vwgt,
+                     int32_t *options, int32_t *perm, int32_t *iperm);
+""")
+_METIS_OK = 1
+_METIS_NOPTIONS = 40
+
+
+@functools.lru_cache(maxsize=None)
+def _libmetis():
+    return _ffi.dlopen("libmetis.so.5")
+
+
+def _int32(array: np.ndarray):
+    return _ffi.from_buffer("int32_t[]", array)
+
+
+def nested_dissection(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """METIS's fill-reducing order of a graph given as CSR adjacency (symmetric, no self
+    loops): order[k] is the vertex placed k-th."""
+    n = len(indptr) - 1
+    xadj, adjncy = np.ascontiguousarray(indptr, np.int32), np.ascontiguousarray(indices, np.int32)
+    options = np.zeros(_METIS_NOPTIONS, np.int32)
+    lib = _libmetis()
+    lib.METIS_SetDefaultOptions(_int32(options))
+    order, position = np.zeros(n, np.int32), np.zeros(n, np.int32)
+    code = lib.METIS_NodeND(_int32(np.array([n], np.int32)), _int32(xadj), _int32(adjncy),
+                            _ffi.NULL, _int32(options), _int32(order), _int32(position))
+    # idx_t is 32-bit in Debian's METIS; a different width would garble the output, which
+    # the permutation check catches.
+    if code != _METIS_OK or not np.array_equal(np.sort(order), np.arange(n)):
+        raise RuntimeError(f"METIS_NodeND failed (code {code}) on a graph of {n} vertices")
+    return order
+
+
+class VertexBlockLU:
+    """A petsc4py python PC: the exact LU of a serial AIJ operator whose unknowns come in
+    consecutive groups of `block_size` per vertex (the option `pc_vertex_block_size`
+    under the PC's prefix, read at the first set-up; default 1).
+
+    The first set-up orders the vertices (nested dissection) and builds the permuted
+    block matrix with a map from the operator's CSR values to its block values; later
+    set-ups (a new matrix with the same nonzeros) copy the values and factorise again.
+    """
+
+    def __init__(self):
+        self.block_size = None
+        self._lu = None
+
+    def setUp(self, pc: PETSc.PC) -> None:
+        A = pc.getOperators()[0]
+        if A.getComm().getSize() > 1:
+            raise RuntimeError("VertexBlockLU is serial; on several ranks the scalar block "
+                               "is factorised by MUMPS")
+        indptr, indices, values = A.getValuesCSR()
+        if self._lu is None:
+            self.block_size = PETSc.Options(pc.getOptionsPrefix()).getInt(
+                "pc_vertex_block_size", 1)
+            self._build(A.getSize()[0], indptr, indices)
+        self._blocks.setValuesBlockedCSR(self._block_indptr, self._block_indices,
+                                         self._block_values(values))
+        self._blocks.assemble()
+        self._lu.setOperators(self._blocks)
+        self._lu.setUp()
+        reason = failed_reason(self._lu)
+        if reason != 0:
+            raise SolverFailure("the scalar block's LU failed (PCFailedReason "
+                                f"{reason}: a singular vertex block or Schur complement)")
+
+    def _build(self, n: int, indptr: np.ndarray, indices: np.ndarray) -> None:
+        k = self.block_size
+        if n % k:
+            raise ValueError(f"{n} unknowns are not groups of {k} per vertex")
+        vertices = n // k
+        row_of_entry = np.repeat(np.arange(n), np.diff(indptr))
+        # The vertex graph: a block (I, J) exists where any of its entries does.
+        pairs = np.unique(row_of_entry // k * vertices + indices // k)
+        block_rows, block_columns = np.divmod(pairs, vertices)
+        off_diagonal = block_rows != block_columns
+        graph_indptr = np.searchsorted(block_rows[off_diagonal], np.arange(vertices + 1))
+        order = nested_dissection(graph_indptr, block_columns[off_diagonal])
+        position = np.empty(vertices, np.int32)
+        position[order] = np.arange(vertices, dtype=np.int32)
+        # Blocks renumbered and sorted by (new row, new column): a block CSR.
+        new_pairs = np.sort(position[block_rows].astype(np.int64) * vertices
+                            + position[block_columns])
+        new_rows, new_columns = np.divmod(new_pairs, vertices)
+        self._block_indptr = np.searchsorted(new_rows, np.arange(vertices + 1)).astype(np.int32)
+        self._block_indices = new_columns.astype(np.int32)
+        # Each entry's place in setValuesBlockedCSR's layout: the blocks one after
+        # another, each k x k row-major.
+        new_row = position[row_of_entry // k].astype(np.int64)
+        block = np.searchsorted(new_pairs, new_row * vertices + position[indices // k])
+        self._value_place = k * k * block + (row_of_entry % k) * k + indices % k
+        self._stored = np.zeros(k * k * len(new_pairs))
+        # The unknowns in the new order: unknown_order[i] is the operator's index of the
+        # permuted system's i-th.
+        self._unknown_order = (k * order[:, None] + np.arange(k)).ravel().astype(np.int32)
+        self._blocks = PETSc.Mat().createBAIJ(
+            (n, n), k, csr=(self._block_indptr, self._block_indices, self._stored),
+            comm=PETSc.COMM_SELF)
+        self._lu = PETSc.PC().create(PETSc.COMM_SELF)
+        self._lu.setType("lu")
+        self._lu.setFactorSolverType("petsc")
+        self._lu.setFactorOrdering("natural")
+        self._x, self._y = self._blocks.createVecs()
+
+    def _block_values(self, values: np.ndarray) -> np.ndarray:
+        self._stored[self._value_place] = values
+        return self._stored
+
+    def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
+        self._x.array[:] = x.array_r[self._unknown_order]
+        self._lu.apply(self._x, self._y)
+        y.array[self._unknown_order] = self._y.array_r
+
+    def destroy(self, pc: PETSc.PC) -> None:
+        for obj in (self._lu, getattr(self, "_blocks", None), getattr(self, "_x", None),
+                    getattr(self, "_y", None)):
+            if obj is not None:
+                obj.destroy()
+        self._lu = None
+
+    def view(self, pc: PETSc.PC, viewer: PETSc.Viewer) -> None:
+        viewer.printfASCII(f"  LU of {self.block_size}x{self.block_size} vertex blocks "
+                           "(BAIJ, METIS nested dissection)\n")

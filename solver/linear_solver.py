@@ -5,18 +5,20 @@ Methods (scene [solver] method):
     fieldsplit (the default where there is a tangential velocity) GMRES on the current
                matrix, right-preconditioned by a symmetric block Gauss-Seidel sweep
                (v*, scalars, v*) over two groups of each vertex's unknowns: the
-               tangential velocity v* (ILU(1) on overlapping blocks, one per rank,
-               rebuilt every step) and the scalar fields V, p, H (MUMPS LU, lagged like
-               lagged-lu's below: refreshed when a lagged step costs more than the
-               average step since that factorisation, or when GMRES does not converge
-               within LAGGED_SPLIT_ITERATIONS). Measured on a transient matrix at the
-               paper's resolution (one core): the scalar block's LU takes 76 ms against
-               410 ms for the whole system's, and it changes slowly even where the whole
-               matrix does not (a 4-step-old one costs 8-16 iterations, where a lagged
-               whole-system LU needs 20-26); V and p must share a block (the pressure is
-               the multiplier of the area constraint: a sweep that separates them
-               diverges). About 10-14 iterations a step, each dominated by the scalar
-               block's triangular solves (9-11 ms).
+               tangential velocity v* (ILU(1), rebuilt every step; on several ranks on
+               overlapping blocks, one per rank) and the scalar fields V, p, H (an
+               exact LU, lagged like lagged-lu's below: refreshed when a lagged step
+               costs more than the average step since that factorisation, or when
+               GMRES does not converge within LAGGED_SPLIT_ITERATIONS). The scalar LU
+               is PETSc's LU of vertex blocks in METIS's nested-dissection order on one
+               rank (solver/block_lu.py) and MUMPS's on several. Measured on a
+               transient matrix at the paper's resolution (one core): the scalar block
+               changes slowly even where the whole matrix does not (a 4-step-old LU
+               costs 8-16 iterations, where a lagged whole-system LU needs 20-26); V and
+               p must share a block (the pressure is the multiplier of the area
+               constraint: a sweep that separates them diverges). Each iteration is one
+               triangular solve of the scalar block (2.1 ms with the block LU, 10-11 ms
+               with MUMPS's), two of v*'s ILU and three matrix products.
     lagged-lu  (the default with flow = "none") GMRES on the current matrix,
                right-preconditioned by a MUMPS LU of an earlier step's matrix; when
                GMRES does not converge within `refactor_iterations`, the step is solved
@@ -183,9 +185,13 @@ class VertexInterleaving:
         block.array[self.order] = interleaved.array_r
 
 
-#: Solvers not yet destroyed. PETSc objects still alive when the interpreter finalises
-#: are destroyed later, by PetscFinalize; a python PC (solver/block_lu.py) in them then
-#: calls into a finalised interpreter and crashes the exit. So they go before it.
+#: One-rank solvers not yet destroyed. PETSc objects still alive when the interpreter
+#: finalises are destroyed later, by PetscFinalize; a python PC (solver/block_lu.py, the
+#: one-rank default) in them then calls into a finalised interpreter and crashes the
+#: exit. So they go before it. Not on several ranks: a destroy is collective there, and
+#: the ranks' garbage collectors free objects in different orders (a rank destroying
+#: its solver while the other runs petsc4py's collective garbage clean-up deadlocks);
+#: petsc4py's own clean-up, while Python still runs, serves them.
 _live_solvers: weakref.WeakSet = weakref.WeakSet()
 
 
@@ -273,7 +279,8 @@ class MonolithicSolver:
         self._step: _StepCost | None = None  # the step being solved, booked at the next
         self._step_cost = step_cost or (lambda fresh, iterations, seconds: seconds)
         self._comm = A.getComm().tompi4py()
-        _live_solvers.add(self)
+        if self._comm.size == 1:
+            _live_solvers.add(self)
 
     def destroy(self) -> None:
         """Release the PETSc objects (also done at exit)."""

@@ -129,3 +129,35 @@ def test_unknowns_not_in_vertex_groups_are_refused():
             pc.setUp()
     finally:
         pc.destroy()
+
+
+def test_a_solver_alive_at_exit_does_not_crash_the_interpreter():
+    """A one-rank fieldsplit solver (its scalar PC a python PC) held until the process
+    exits: PetscFinalize would destroy it after Python has finalised (a segfault, exit
+    code 59, before solvers were destroyed at exit)."""
+    import subprocess
+    import sys
+
+    script = """
+import numpy as np
+from petsc4py import PETSc
+from fluidsurf.solver.linear_solver import MonolithicSolver
+n = 40
+A = PETSc.Mat().createAIJ([n, n], nnz=5, comm=PETSc.COMM_SELF)
+for i in range(n):
+    for offset, value in ((0, 4.0), (-2, -1.0), (2, 1.0), (-1, 0.1), (1, 0.1)):
+        if 0 <= i + offset < n:
+            A.setValue(i, i + offset, value)
+A.assemble()
+splits = tuple(PETSc.IS().createGeneral(np.arange(slot, n, 2, dtype=PETSc.IntType),
+                                        comm=PETSc.COMM_SELF) for slot in (0, 1))
+solver = MonolithicSolver(A, "fieldsplit", splits=splits)
+b, x = A.createVecs()
+b.set(1.0)
+solver.solve(b, x)
+assert solver.ksp.getPC().getFieldSplitSubKSP()[1].getPC().getType() == "python"
+print("solved")
+"""
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0 and "solved" in result.stdout, result.stderr[-2000:]

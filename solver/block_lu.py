@@ -128,7 +128,8 @@ class VertexBlockLU:
         self._stored = np.zeros(k * k * len(new_pairs))
         # The unknowns in the new order: unknown_order[i] is the operator's index of the
         # permuted system's i-th.
-        self._unknown_order = (k * order[:, None] + np.arange(k)).ravel().astype(np.int32)
+        self._unknown_order = PETSc.IS().createGeneral(
+            (k * order[:, None] + np.arange(k)).ravel().astype(PETSc.IntType), comm=PETSc.COMM_SELF)
         self._blocks = PETSc.Mat().createBAIJ(
             (n, n), k, csr=(self._block_indptr, self._block_indices, self._stored),
             comm=PETSc.COMM_SELF)
@@ -136,20 +137,23 @@ class VertexBlockLU:
         self._lu.setType("lu")
         self._lu.setFactorSolverType("petsc")
         self._lu.setFactorOrdering("natural")
-        self._x, self._y = self._blocks.createVecs()
+        self._x = self._blocks.createVecRight()
 
     def _block_values(self, values: np.ndarray) -> np.ndarray:
         self._stored[self._value_place] = values
         return self._stored
 
     def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
-        self._x.array[:] = x.array_r[self._unknown_order]
-        self._lu.apply(self._x, self._y)
-        y.array[self._unknown_order] = self._y.array_r
+        # VecPermute, not numpy indexing: a third of the cost at this size (petsc4py's
+        # array views cost more than the gather itself).
+        x.copy(self._x)
+        self._x.permute(self._unknown_order)
+        self._lu.apply(self._x, y)
+        y.permute(self._unknown_order, invert=True)
 
     def destroy(self, pc: PETSc.PC) -> None:
         for obj in (self._lu, getattr(self, "_blocks", None), getattr(self, "_x", None),
-                    getattr(self, "_y", None)):
+                    getattr(self, "_unknown_order", None)):
             if obj is not None:
                 obj.destroy()
         self._lu = None

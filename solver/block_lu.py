@@ -1,11 +1,11 @@
-"""The scalar block's exact solve on one rank: a LU of vertex blocks in a nested-
-dissection order.
+"""The scalar block's exact solve: a one-rank LU of vertex blocks in a nested-dissection
+order (on several ranks each rank holds the whole block, under PCREDUNDANT).
 
 fieldsplit (solver/linear_solver.py) applies an exact solve of the block of the scalar
 fields (V, p, H: one small dense block per pair of neighbouring vertices) once per GMRES
 iteration, and refactorises it only when the lagged factors cost more than they save.
 So the triangular solves, not the factorisation, dominate: at the paper's resolution
-(20,721 scalar unknowns) MUMPS's solve phase takes 10-11 ms for 4.5M factor entries,
+(20,718 scalar unknowns) MUMPS's solve phase takes 10-11 ms for 4.5M factor entries,
 about a fifth of the memory bandwidth of this machine, while PETSc's own block-CSR
 (BAIJ) triangular solve on a METIS nested-dissection ordering of the vertices reads its
 4.0M entries in 2.1 ms. Its factorisation is slower than MUMPS's (246 ms against 88:
@@ -83,8 +83,8 @@ class VertexBlockLU:
     def setUp(self, pc: PETSc.PC) -> None:
         A = pc.getOperators()[0]
         if A.getComm().getSize() > 1:
-            raise RuntimeError("VertexBlockLU is serial; on several ranks the scalar block "
-                               "is factorised by MUMPS")
+            raise RuntimeError("VertexBlockLU factorises a matrix of one rank; on several "
+                               "ranks use it under PCREDUNDANT (fieldsplit's default)")
         indptr, indices, values = A.getValuesCSR()
         if self._lu is None:
             self.block_size = PETSc.Options(pc.getOptionsPrefix()).getInt(

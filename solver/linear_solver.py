@@ -10,8 +10,9 @@ Methods (scene [solver] method):
                exact LU, lagged like lagged-lu's below: refreshed when a lagged step
                costs more than the average step since that factorisation, or when
                GMRES does not converge within LAGGED_SPLIT_ITERATIONS). The scalar LU
-               is PETSc's LU of vertex blocks in METIS's nested-dissection order on one
-               rank (solver/block_lu.py) and MUMPS's on several. Measured on a
+               is PETSc's LU of vertex blocks in METIS's nested-dissection order
+               (solver/block_lu.py), on several ranks of the whole block gathered on
+               each (PCREDUNDANT). Measured on a
                transient matrix at the paper's resolution (one core): the scalar block
                changes slowly even where the whole matrix does not (a 4-step-old LU
                costs 8-16 iterations, where a lagged whole-system LU needs 20-26); V and
@@ -95,14 +96,19 @@ SERIAL_SPLIT_OPTIONS = {
 }
 #: Several ranks: v* by ILU(1) on one block per rank overlapping by one layer of vertices
 #: (without the overlap, block Jacobi, 2 ranks need 19 iterations where 1 needs 12.5;
-#: with it 13.5); the scalar block by MUMPS's distributed LU.
+#: with it 13.5); the scalar block gathered on every rank (PCREDUNDANT, at refreshes
+#: only) and solved there by the one-rank block LU. Measured on 2 ranks (perturbed
+#: sphere start, mean ms a step): 138-148 against 168-203 at 7k vertices and 280
+#: against 374 at 13k with MUMPS's distributed LU, whose distributed triangular solves
+#: are slower than a whole one here.
 PARALLEL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "asm",
     "fieldsplit_v_pc_asm_overlap": 1,
     "fieldsplit_v_sub_pc_type": "ilu",
     "fieldsplit_v_sub_pc_factor_levels": 1,
-    "fieldsplit_scalars_pc_type": "lu",
-    "fieldsplit_scalars_pc_factor_mat_solver_type": "mumps",
+    "fieldsplit_scalars_pc_type": "redundant",
+    "fieldsplit_scalars_redundant_pc_type": "python",
+    "fieldsplit_scalars_redundant_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU",
 }
 
 
@@ -244,8 +250,9 @@ class MonolithicSolver:
         defaults = {}
         if method == "fieldsplit":
             serial = A.getComm().getSize() == 1
+            block_lu_prefix = "fieldsplit_scalars_" if serial else "fieldsplit_scalars_redundant_"
             defaults = {**SPLIT_OPTIONS, **(SERIAL_SPLIT_OPTIONS if serial else PARALLEL_SPLIT_OPTIONS),
-                        "fieldsplit_scalars_pc_vertex_block_size": scalars_per_vertex}
+                        f"{block_lu_prefix}pc_vertex_block_size": scalars_per_vertex}
         # Kept until the first solve has read them (sub-solvers and MUMPS read theirs at
         # their first set-up), then deleted: PETSc's options database holds 512.
         self._option_names = [f"{prefix}{key}" for key in {**defaults, **(petsc_options or {})}]

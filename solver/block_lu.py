@@ -6,16 +6,17 @@ fields (V, p, H: one small dense block per pair of neighbouring vertices) once p
 iteration, and refactorises it only when the lagged factors cost more than they save.
 So the triangular solves, not the factorisation, dominate: at the paper's resolution
 (20,718 scalar unknowns) MUMPS's solve phase takes 10-11 ms for 4.5M factor entries,
-about a fifth of the memory bandwidth of this machine, while PETSc's own block-CSR
-(BAIJ) triangular solve on a METIS nested-dissection ordering of the vertices reads its
-4.0M entries in 2.1 ms. Its factorisation is slower than MUMPS's (246 ms against 88:
-no dense supernodes), a cost paid only at refreshes (measurements in the README).
+while PETSc's own block-CSR (BAIJ) triangular solve on a METIS nested-dissection
+ordering of the vertices reads its 4.0M entries in 2.1 ms (about 15 GB/s). Its
+factorisation is slower than MUMPS's (246 ms against 88: no dense supernodes), a cost
+paid only at refreshes (measurements in the README).
 
 METIS_NodeND (libmetis, a dependency of PETSc's SuiteSparse and of gmsh) is called
 through cffi on the vertex graph; the matrix is permuted once into that order, so that
-PETSc factorises it with its natural-ordering BAIJ kernels and no permutation. Each
-vertex's block is inverted whole (block pivoting), as the no-pivoting LU needs: the
-scalar fields of one vertex are coupled (p's diagonal entry alone is zero).
+PETSc factorises it with its natural-ordering BAIJ kernels and no permutation. PETSc's
+LU does not pivot; its BAIJ kernels invert each vertex's diagonal block whole, so a
+small single diagonal entry (p's is 0.02 against V-H couplings of 2 at the paper's
+resolution) does not matter, and a singular block raises SolverFailure.
 """
 
 from __future__ import annotations

@@ -22,9 +22,9 @@ def grid_graph(n: int):
 def block_matrix(n: int, k: int, seed: int, singular_vertex: int | None = None):
     """A nonsymmetric matrix of k x k blocks on the grid graph: random off-diagonal
     blocks, diagonal blocks dominant, and (k = 3) the middle unknown of each vertex
-    without a diagonal entry, as p in the (V, p, H) block: the no-pivoting scalar LU
-    of these rows would divide by zero; the block LU must not. Returns the AIJ matrix
-    and its dense copy."""
+    without a diagonal entry: a no-pivoting scalar LU of these rows would divide by
+    zero; the block LU, which inverts each vertex's block whole, must not. Returns the
+    AIJ matrix and its dense copy."""
     rng = np.random.default_rng(seed)
     indptr, neighbours = grid_graph(n)
     vertices = n * n

@@ -1,5 +1,5 @@
-"""The scalar block's exact solve: a one-rank LU of vertex blocks in a nested-dissection
-order (on several ranks each rank holds the whole block, under PCREDUNDANT).
+"""The scalar block's solve: a one-rank LU of vertex blocks in a nested-dissection order
+(on several ranks one per rank, on overlapping blocks under PCASM).
 
 fieldsplit (solver/linear_solver.py) applies an exact solve of the block of the scalar
 fields (V, p, H: one small dense block per pair of neighbouring vertices) once per GMRES
@@ -85,7 +85,7 @@ class VertexBlockLU:
         A = pc.getOperators()[0]
         if A.getComm().getSize() > 1:
             raise RuntimeError("VertexBlockLU factorises a matrix of one rank; on several "
-                               "ranks use it under PCREDUNDANT (fieldsplit's default)")
+                               "ranks use it as PCASM's sub-PC (fieldsplit's default)")
         indptr, indices, values = A.getValuesCSR()
         if self._lu is None:
             self.block_size = PETSc.Options(pc.getOptionsPrefix()).getInt(

@@ -7,12 +7,13 @@ Methods (scene [solver] method):
                (v*, scalars, v*) over two groups of each vertex's unknowns: the
                tangential velocity v* (ILU(1), rebuilt every step; on several ranks on
                overlapping blocks, one per rank) and the scalar fields V, p, H (an
-               exact LU, lagged like lagged-lu's below: refreshed when a lagged step
+               LU, lagged like lagged-lu's below: refreshed when a lagged step
                costs more than the average step since that factorisation, or when
                GMRES does not converge within LAGGED_SPLIT_ITERATIONS). The scalar LU
                is PETSc's LU of vertex blocks in METIS's nested-dissection order
-               (solver/block_lu.py), on several ranks of the whole block gathered on
-               each (PCREDUNDANT). Measured on a
+               (solver/block_lu.py); on several ranks it is one per rank, on blocks
+               that overlap by SCALAR_OVERLAP layers of vertices (ASM), so the scalar
+               solve is exact only on one rank. Measured on a
                transient matrix at the paper's resolution (one core): the scalar block
                changes slowly even where the whole matrix does not (a 4-step-old LU
                costs 8-16 iterations, where a lagged whole-system LU needs 20-26); V and
@@ -96,19 +97,23 @@ SERIAL_SPLIT_OPTIONS = {
 }
 #: Several ranks: v* by ILU(1) on one block per rank overlapping by one layer of vertices
 #: (without the overlap, block Jacobi, 2 ranks need 19 iterations where 1 needs 12.5;
-#: with it 13.5); the scalar block gathered on every rank (PCREDUNDANT, at refreshes
-#: only) and solved there by the one-rank block LU. Measured on 2 ranks (perturbed
-#: sphere start, mean ms a step): 138-148 against 168-203 at 7k vertices and 280
-#: against 374 at 13k with MUMPS's distributed LU, whose distributed triangular solves
-#: are slower than a whole one here.
+#: with it 13.5); the scalar block likewise on one block per rank (ASM), but with
+#: SCALAR_OVERLAP layers, each block solved by the one-rank block LU. Measured on 2
+#: ranks (perturbed sphere start, mean ms a step, against one rank's 141 at 7k vertices
+#: and 328-343 at 13k): overlap 1 38 iterations (a refresh every step, 510 ms at 13k),
+#: 3 236, 4 264, 5 213-229 (92 at 7k), 8 225 (103 at 7k); the whole block gathered on
+#: every rank (PCREDUNDANT) 280-286 (132 at 7k), which repeats the whole solve on each
+#: rank; MUMPS's distributed LU 374 (168-203 at 7k).
+SCALAR_OVERLAP = 5
 PARALLEL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "asm",
     "fieldsplit_v_pc_asm_overlap": 1,
     "fieldsplit_v_sub_pc_type": "ilu",
     "fieldsplit_v_sub_pc_factor_levels": 1,
-    "fieldsplit_scalars_pc_type": "redundant",
-    "fieldsplit_scalars_redundant_pc_type": "python",
-    "fieldsplit_scalars_redundant_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU",
+    "fieldsplit_scalars_pc_type": "asm",
+    "fieldsplit_scalars_pc_asm_overlap": SCALAR_OVERLAP,
+    "fieldsplit_scalars_sub_pc_type": "python",
+    "fieldsplit_scalars_sub_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU",
 }
 
 
@@ -250,7 +255,7 @@ class MonolithicSolver:
         defaults = {}
         if method == "fieldsplit":
             serial = A.getComm().getSize() == 1
-            block_lu_prefix = "fieldsplit_scalars_" if serial else "fieldsplit_scalars_redundant_"
+            block_lu_prefix = "fieldsplit_scalars_" if serial else "fieldsplit_scalars_sub_"
             defaults = {**SPLIT_OPTIONS, **(SERIAL_SPLIT_OPTIONS if serial else PARALLEL_SPLIT_OPTIONS),
                         f"{block_lu_prefix}pc_vertex_block_size": scalars_per_vertex}
         # Kept until the first solve has read them (sub-solvers and MUMPS read theirs at

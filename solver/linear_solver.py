@@ -99,11 +99,11 @@ SERIAL_SPLIT_OPTIONS = {
 #: (without the overlap, block Jacobi, 2 ranks need 19 iterations where 1 needs 12.5;
 #: with it 13.5); the scalar block likewise on one block per rank (ASM), but with
 #: SCALAR_OVERLAP layers, each block solved by the one-rank block LU. Measured on 2
-#: ranks (perturbed sphere start, mean ms a step, against one rank's 141 at 7k vertices
-#: and 328-343 at 13k): overlap 1 38 iterations (a refresh every step, 510 ms at 13k),
-#: 3 236, 4 264, 5 213-229 (92 at 7k), 8 225 (103 at 7k); the whole block gathered on
-#: every rank (PCREDUNDANT) 280-286 (132 at 7k), which repeats the whole solve on each
-#: rank; MUMPS's distributed LU 374 (168-203 at 7k).
+#: ranks (perturbed sphere start, mean ms a step at 13k vertices, where one rank takes
+#: 328-343; at 7k in brackets, one rank 141): overlap 1: 38 iterations, a refresh every
+#: step, 510 ms; overlap 3: 236; 4: 264; 5: 213-229 (92); 8: 225 (103). The whole block
+#: gathered on every rank (PCREDUNDANT), which repeats the whole solve on each: 280-286
+#: (132); MUMPS's distributed LU: 374 (168-203).
 SCALAR_OVERLAP = 5
 PARALLEL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "asm",

@@ -79,7 +79,8 @@ class VertexBlockLU:
 
     def __init__(self):
         self.block_size = None
-        self._lu = None
+        # Built at the first set-up (_build).
+        self._lu = self._blocks = self._x = self._unknown_order = None
 
     def setUp(self, pc: PETSc.PC) -> None:
         A = pc.getOperators()[0]
@@ -93,8 +94,7 @@ class VertexBlockLU:
             self._build(A.getSize()[0], indptr, indices)
         self._blocks.setValuesBlockedCSR(self._block_indptr, self._block_indices,
                                          self._block_values(values))
-        self._blocks.assemble()
-        self._lu.setOperators(self._blocks)
+        self._blocks.assemble()  # raises its state: the set-up below refactorises
         self._lu.setUp()
         reason = failed_reason(self._lu)
         if reason != 0:
@@ -138,6 +138,7 @@ class VertexBlockLU:
         self._lu.setType("lu")
         self._lu.setFactorSolverType("petsc")
         self._lu.setFactorOrdering("natural")
+        self._lu.setOperators(self._blocks)
         self._x = self._blocks.createVecRight()
 
     def _block_values(self, values: np.ndarray) -> np.ndarray:
@@ -153,11 +154,10 @@ class VertexBlockLU:
         y.permute(self._unknown_order, invert=True)
 
     def destroy(self, pc: PETSc.PC) -> None:
-        for obj in (self._lu, getattr(self, "_blocks", None), getattr(self, "_x", None),
-                    getattr(self, "_unknown_order", None)):
+        for obj in (self._lu, self._blocks, self._x, self._unknown_order):
             if obj is not None:
                 obj.destroy()
-        self._lu = None
+        self._lu = self._blocks = self._x = self._unknown_order = None
 
     def view(self, pc: PETSc.PC, viewer: PETSc.Viewer) -> None:
         viewer.printfASCII(f"  LU of {self.block_size}x{self.block_size} vertex blocks "

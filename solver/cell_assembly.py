@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 from dolfinx import cpp, fem
-from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
 from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values

@@ -182,9 +182,9 @@ def test_fast_run_matches_the_direct_run_to_1e_8(method, scene):
     """The fast paths against the direct path on short runs (h = 0.2, tau = 0.005, 40
     steps, default rtol: 1e-10 lagged-lu, 1e-12 fieldsplit): the Killing benchmark's
     transient and the perturbed sphere's start. After every step V, v and p agree to
-    1e-8 relative (measured: lagged-lu 3.0e-9 with 19 factorisations; fieldsplit 2.1e-9
-    and 4 on Killing, 4.2e-10 and 7 on the perturbed sphere; fieldsplit at rtol 1e-10
-    drifted to 2e-7), with fewer factorisations than steps."""
+    1e-8 relative (measured: lagged-lu 3.0e-9 with 19 factorisations; fieldsplit with
+    the block LU 2.1e-9 and 1 on Killing, 2.9e-10 and 6 on the perturbed sphere;
+    fieldsplit at rtol 1e-10 drifted to 2e-7), with fewer factorisations than steps."""
     from mpi4py import MPI
 
     from conftest import ROOT

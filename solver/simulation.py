@@ -41,9 +41,15 @@ from fluidsurf.solver.time_step import StepSizeController
 
 #: C compiler flags for FFCx's kernels (dolfinx's default: -O2). Vectorised kernels make
 #: the block assembly 15 % faster at the paper's resolution (matrix blocks 87 -> 75 ms,
-#: alternating in one process, one core). The flags are part of
-#: FFCx's cache key, so a cache shared between machines keeps one build per flag set.
-KERNEL_COMPILE_FLAGS = ["-O3", "-march=native", "-g0"]
+#: alternating in one process, one core). Reassociating sums (-fassociative-math and the
+#: flags it needs) lets the compiler vectorise the kernels' reductions: all 11 matrix
+#: kernels 28 -> 21.5 ms a step at the paper's resolution (three alternating pairs). It
+#: changes results at round-off only; NaN and infinity keep their meaning (no
+#: -ffinite-math-only) and denormals theirs (no -ffast-math, whose flush-to-zero start-up
+#: code would change the whole process's arithmetic). The flags are part of FFCx's
+#: cache key, so a cache shared between machines keeps one build per flag set.
+KERNEL_COMPILE_FLAGS = ["-O3", "-march=native", "-g0", "-fassociative-math", "-fno-signed-zeros",
+                        "-fno-trapping-math", "-fno-math-errno"]
 
 
 def compile_form(form: ufl.Form) -> fem.FormMetaClass:

@@ -48,7 +48,7 @@ class InterleavedCellAssembler:
 
     forms[i][j] (or None) couples field j's trial space to field i's test space;
     `spaces` are the fields' spaces, in the block order that `interleaving` was built
-    with (each vertex's unknowns at width * dof + slot + component).
+    with (which numbers each vertex's unknowns: VertexInterleaving.global_index).
     """
 
     def __init__(self, forms: list[list[fem.FormMetaClass | None]],
@@ -62,13 +62,11 @@ class InterleavedCellAssembler:
         self._cell_nodes = np.ascontiguousarray(
             mesh.geometry.dofmap.array.reshape(-1, 3)[:num_cells], dtype=np.int32)
         block_sizes = [space.dofmap.index_map_bs for space in spaces]
-        if block_sizes != [len(slot) for slot in interleaving.slots]:
+        if block_sizes != interleaving.block_sizes:
             raise ValueError("the spaces do not match the interleaving's fields")
-        width = sum(block_sizes)
         distributed = mesh.comm.size > 1
         # Global interleaved index of each cell's element dofs, node-major then component
-        # (the order of a blocked element's tensor), per field: width * vertex + slot +
-        # component, as every rank's interleaved rows are its owned vertices' in order.
+        # (the order of a blocked element's tensor), per field.
         vertices = []
         for space in spaces:
             dofs = space.dofmap.list.array.reshape(num_cells, -1)
@@ -77,8 +75,9 @@ class InterleavedCellAssembler:
             vertices.append(dofs.astype(np.int64))
         if any(not np.array_equal(v, vertices[0]) for v in vertices):
             raise ValueError("the fields' spaces number the vertices differently")
-        element_rows = [(width * v[:, :, None] + np.asarray(slot)).reshape(num_cells, -1)
-                        for v, slot in zip(vertices, interleaving.slots)]
+        element_rows = [(interleaving.global_index(v, f)[:, :, None] + np.arange(bs))
+                        .reshape(num_cells, -1)
+                        for f, (v, bs) in enumerate(zip(vertices, block_sizes))]
         blocks = [(i, j, form) for i, row in enumerate(forms) for j, form in enumerate(row)
                   if form is not None]
         self._forms = [form for _, _, form in blocks]

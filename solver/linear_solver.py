@@ -118,7 +118,8 @@ PARALLEL_SPLIT_OPTIONS = {
 
 
 class VertexInterleaving:
-    """The block system renumbered so that the unknowns of each vertex are adjacent.
+    """The block system renumbered so that the unknowns of each vertex are adjacent,
+    within groups of fields.
 
     dolfinx's block matrix numbers a rank's dofs field by field (all V, then all v*, ...).
     MUMPS factorises the same matrix in vertex-interleaved order about 15 % faster
@@ -127,19 +128,45 @@ class VertexInterleaving:
     too, but its cell-dense sparsity (every field coupled to every other) makes the
     factorisation twice as expensive. The permutation only reorders each rank's owned
     dofs, so it costs one copy of the matrix values a step and no communication.
+
+    groups: lists of field indices (block order); each rank's rows hold the first
+    group's unknowns vertex by vertex, then the next group's (default: one group of all
+    fields). fieldsplit groups v* apart from the scalar fields: each split is then a
+    contiguous range of a rank's rows, which PETSc extracts as a submatrix 2.6x faster
+    than the same rows spread through every vertex (at the paper's resolution, one
+    core: its four submatrices 4.3 against 11.6 ms a step; at 13k vertices 8.8 against
+    22.8 ms on one rank, 15.5 against 18.6 ms on two).
     """
 
-    def __init__(self, A: PETSc.Mat, block_sizes: list[int], n_owned: int):
-        width = sum(block_sizes)
-        # slots[f]: the places of field f's components within each vertex's unknowns.
-        starts = np.cumsum([0, *block_sizes[:-1]])
-        self.slots = [range(start, start + bs) for start, bs in zip(starts, block_sizes)]
-        new_of_old = []
-        for bs, slot in zip(block_sizes, self.slots):
-            vertex, component = np.divmod(np.arange(bs * n_owned), bs)
-            new_of_old.append(width * vertex + slot.start + component)
+    def __init__(self, A: PETSc.Mat, block_sizes: list[int], n_owned: int,
+                 groups: list[list[int]] | None = None):
+        groups = groups or [list(range(len(block_sizes)))]
+        if sorted(f for group in groups for f in group) != list(range(len(block_sizes))):
+            raise ValueError(f"the groups {groups} do not hold each of the "
+                             f"{len(block_sizes)} fields once")
+        self.block_sizes = list(block_sizes)
+        # Field f's component c at a rank's owned vertex i (of n) has the local index
+        # n * _group_start[f] + i * _group_width[f] + _place[f] + c.
+        self._group_start, self._group_width, self._place = {}, {}, {}
+        start = 0
+        for group in groups:
+            width = sum(block_sizes[f] for f in group)
+            place = 0
+            for f in group:
+                self._group_start[f], self._group_width[f], self._place[f] = start, width, place
+                place += block_sizes[f]
+            start += width
+        self.n_owned = n_owned
+        comm = A.getComm().tompi4py()
+        # Every rank's first vertex and owned vertices (the fast assembly numbers other
+        # ranks' vertices too).
+        counts = np.asarray(comm.allgather(n_owned))
+        self._rank_vertex_starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self._rank_vertex_counts = counts
+        new_of_old = [self._local_index(np.arange(n_owned), f)[:, None] + np.arange(bs)
+                      for f, bs in enumerate(block_sizes)]
         # order[k]: the block system's local index of the k-th interleaved unknown.
-        self.order = np.argsort(np.concatenate(new_of_old)).astype(PETSc.IntType)
+        self.order = np.argsort(np.concatenate([x.ravel() for x in new_of_old])).astype(PETSc.IntType)
         start = A.getOwnershipRange()[0]
         self.rows = PETSc.IS().createGeneral(start + self.order, comm=A.getComm())
         # PETSc 3.18's MPIAIJ submatrix is wrong for an unsorted permutation when the
@@ -159,16 +186,36 @@ class VertexInterleaving:
             self.matrix.assemble()
             self.values = values
         self.rhs, self.solution = self.matrix.createVecs()
-        self.width = width
-        self.n_owned = n_owned
 
-    def slot_rows(self, slots) -> PETSc.IS:
-        """The owned rows of the interleaved matrix whose place within their vertex is
-        in `slots` (global indices: the unknowns of some fields, for a field split)."""
+    def _local_index(self, vertices: np.ndarray, field: int, n_owned: int | None = None):
+        """The local index of field's first component at owned vertices (numbered from 0
+        on a rank with n_owned vertices, default this one)."""
+        n = self.n_owned if n_owned is None else n_owned
+        return (n * self._group_start[field] + vertices * self._group_width[field]
+                + self._place[field])
+
+    def global_index(self, vertices: np.ndarray, field: int) -> np.ndarray:
+        """The global interleaved index of field's first component at vertices given by
+        their global numbers (owned by any rank)."""
+        vertices = np.asarray(vertices, dtype=np.int64)
+        rank = np.searchsorted(self._rank_vertex_starts, vertices, side="right") - 1
+        starts = self._rank_vertex_starts[rank]
+        row_starts = sum(self.block_sizes) * starts  # a rank's rows: its vertices' unknowns
+        return row_starts + self._local_index(vertices - starts, field,
+                                              self._rank_vertex_counts[rank])
+
+    def field_rows(self, fields) -> PETSc.IS:
+        """The owned rows of the interleaved matrix that hold the given fields' unknowns
+        (global indices, sorted; a stride IS where they are contiguous)."""
+        local = np.sort(np.concatenate([
+            (self._local_index(np.arange(self.n_owned), f)[:, None]
+             + np.arange(self.block_sizes[f])).ravel() for f in fields]))
         start = self.matrix.getOwnershipRange()[0]
-        local = np.arange(self.width * self.n_owned)
-        rows = start + local[np.isin(local % self.width, list(slots))]
-        return PETSc.IS().createGeneral(rows.astype(PETSc.IntType), comm=self.matrix.getComm())
+        comm = self.matrix.getComm()
+        contiguous = len(local) > 0 and local[-1] - local[0] == len(local) - 1
+        if comm.tompi4py().allreduce(contiguous, op=MPI.LAND):  # IS creation is collective
+            return PETSc.IS().createStride(len(local), start + int(local[0]), 1, comm=comm)
+        return PETSc.IS().createGeneral((start + local).astype(PETSc.IntType), comm=comm)
 
     def use_matrix(self, matrix: PETSc.Mat) -> None:
         """Take another matrix of the same interleaved layout as the one to solve with

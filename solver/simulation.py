@@ -312,8 +312,11 @@ class Simulation:
                                    for m, bs in self.maps]
         solver = self.scene.solver
         self._assemble_blocks()  # the interleaved copy takes the assembled nonzero pattern
+        # fieldsplit: v* apart from the scalar fields, so that each split is a range of rows.
+        split = solver.method == "fieldsplit"
         self.interleaving = VertexInterleaving(
-            self.A, [bs for _, bs in self.maps], self.geometry.n_owned)
+            self.A, [bs for _, bs in self.maps], self.geometry.n_owned,
+            list(self._split_fields()) if split else None)
         # Assembly straight into the interleaved matrix (solver/cell_assembly.py), or
         # dolfinx's block assembly and a copy each step.
         self.cell_assembler = None
@@ -323,20 +326,22 @@ class Simulation:
             self.interleaving.use_matrix(self.cell_assembler.matrix)
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
-        splits = self._velocity_and_scalar_rows() if solver.method == "fieldsplit" else None
+        splits = None
+        if split:
+            splits = tuple(self.interleaving.field_rows(group) for group in self._split_fields())
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
                                        splits=splits,
-                                       scalars_per_vertex=sum(f != "v" for f in self.fields))
+                                       scalars_per_vertex=len(self._split_fields()[1]))
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}
 
-    def _velocity_and_scalar_rows(self):
-        """The interleaved rows of v* and of the other fields (fieldsplit's two groups)."""
-        slots = dict(zip(self.fields, self.interleaving.slots))
-        scalars = [slot for field in self.fields if field != "v" for slot in slots[field]]
-        return self.interleaving.slot_rows(slots["v"]), self.interleaving.slot_rows(scalars)
+    def _split_fields(self) -> tuple[list[int], list[int]]:
+        """fieldsplit's two groups (block indices of the fields): v* and the scalar
+        fields (each of one unknown per vertex)."""
+        return ([self.fields.index("v")] if "v" in self.fields else [],
+                [i for i, field in enumerate(self.fields) if field != "v"])
 
     def _assemble_blocks(self):
         """dolfinx's assembly of the field-blocked matrix (without the fast assembly; at

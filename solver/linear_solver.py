@@ -276,6 +276,7 @@ class MonolithicSolver:
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
+        self._scalar_rows = self._scalar_block = None  # fieldsplit's
         self.total = SolveStats()
         ksp = PETSc.KSP().create(A.getComm())
         ksp.setOptionsPrefix(prefix)
@@ -297,6 +298,13 @@ class MonolithicSolver:
                                  "of at least one scalar field")
             _set_gmres(ksp, rtol, FRESH_SPLIT_ITERATIONS)
             pc.setType("fieldsplit")
+            # The scalar block is a matrix of ours: PCFIELDSPLIT takes a matrix composed
+            # on a split's IS as that split's operator and does not extract it again, so
+            # it is copied out of A only when its LU is refreshed (1 step in 10-20 in a
+            # transient), not every step (at 13k vertices 2 ms a step on one rank, 3 on two).
+            self._scalar_rows = splits[1]
+            self._scalar_block = A.createSubMatrix(splits[1], splits[1])
+            splits[1].compose("pmat", self._scalar_block)
             pc.setFieldSplitIS(("v", splits[0]), ("scalars", splits[1]))
         options = PETSc.Options()
         defaults = {}
@@ -343,7 +351,7 @@ class MonolithicSolver:
 
     def destroy(self) -> None:
         """Release the PETSc objects (also done at exit)."""
-        for obj in (self._lagged_pc, self._fresh_ksp, self.ksp):
+        for obj in (self._lagged_pc, self._fresh_ksp, self.ksp, self._scalar_block):
             if obj is not None:
                 obj.destroy()
         _live_solvers.discard(self)
@@ -378,6 +386,8 @@ class MonolithicSolver:
         """One solve of lagged-lu or fieldsplit: with the held factorisation (lagging)
         or a fresh one; an attempt (lagging on a new matrix) has the lower limit."""
         if self.method == "fieldsplit":
+            if not lagging:
+                self.A.createSubMatrix(self._scalar_rows, self._scalar_rows, self._scalar_block)
             self.ksp.setTolerances(
                 max_it=self._attempt_limit if attempt else FRESH_SPLIT_ITERATIONS)
             return self._solve_once(b, x)

@@ -338,9 +338,11 @@ PYBIND11_MODULE(_geometry, m) {
         py::arg("x"), py::arg("cells"), "validate a closed oriented surface");
 
   m.def("add_cell_matrices",
-        [](const std::vector<std::uintptr_t>& kernels, const std::vector<py::object>& coefficients,
+        [](const std::vector<std::uintptr_t>& kernels,
+           const std::vector<std::vector<std::pair<py::object, int>>>& coefficients,
            const std::vector<py::object>& constants, const std::vector<py::object>& positions,
-           const py::object& x, const py::object& cell_nodes, const py::object& values) {
+           const py::object& x, const py::object& cell_nodes, const py::object& cell_dofs,
+           const py::object& values) {
           if (coefficients.size() != kernels.size() || constants.size() != kernels.size() ||
               positions.size() != kernels.size())
             throw py::value_error("kernels, coefficients, constants and positions must be "
@@ -348,15 +350,20 @@ PYBIND11_MODULE(_geometry, m) {
           auto xm = in_x3(x, "x", -1, "(n_nodes, 3)");
           auto target = check<double>(values, "values", "float64", "(nnz,)", -1, 0, true);
           std::vector<CellBlock> blocks;
-          for (std::size_t b = 0; b < kernels.size(); ++b)
+          for (std::size_t b = 0; b < kernels.size(); ++b) {
+            std::vector<NodalCoefficient> nodal;
+            for (const auto& [array, block_size] : coefficients[b])
+              nodal.push_back(NodalCoefficient{in_vec(array, "coefficient values", -1), block_size});
             blocks.push_back(CellBlock{
-                reinterpret_cast<CellKernel>(kernels[b]),
-                in_table<double>(coefficients[b], "coefficients", "float64", "(n_cells, n_w)"),
+                reinterpret_cast<CellKernel>(kernels[b]), std::move(nodal),
                 in_vec(constants[b], "constants", -1),
                 in_table<std::int32_t>(positions[b], "positions", "int32", "(n_cells, entries)")});
-          add_cell_matrices(blocks, xm, in_cells(cell_nodes), wmap<VectorXd>(target));
+          }
+          add_cell_matrices(blocks, xm, in_cells(cell_nodes), in_cells(cell_dofs),
+                            wmap<VectorXd>(target));
         },
         py::arg("kernels"), py::arg("coefficients"), py::arg("constants"), py::arg("positions"),
-        py::arg("x"), py::arg("cell_nodes"), py::arg("values"),
-        "values[positions_b[c, k]] += A_bc[k] for every block b and cell c (UFCx kernel addresses)");
+        py::arg("x"), py::arg("cell_nodes"), py::arg("cell_dofs"), py::arg("values"),
+        "values[positions_b[c, k]] += A_bc[k] for every block b and cell c (UFCx kernel "
+        "addresses; coefficients: per block a list of (P1 value array, block size))");
 }

@@ -4,10 +4,11 @@ straight into the vertex-interleaved matrix that MUMPS factorises.
 dolfinx's block assembly (`assemble_matrix_block`) runs one cell loop per block form
 and inserts through PETSc's local-to-global maps into a field-blocked matrix, which
 VertexInterleaving then copies into vertex order. Here the position of every
-element-matrix entry is found once; each step is then FFCx's packed coefficients per
-form and one C++ loop over the cells (fluidsurf.geometry.add_cell_matrices) that calls
-every form's kernel for a cell and writes its entries at their positions, with no index
-search.
+element-matrix entry is found once; each step is then one C++ loop over the cells
+(fluidsurf.geometry.add_cell_matrices) that gathers each form's coefficients for a cell
+from the P1 functions' value arrays, calls every form's kernel and writes its entries
+at their positions, with no index search (and no per-form table of packed
+coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
 
 - Serial: the positions are in the interleaved CSR matrix's own value array, so there
   is nothing to copy. At the paper's resolution (41,436 unknowns, 11 block forms) that
@@ -40,6 +41,30 @@ def _cell_kernel(form: fem.FormMetaClass) -> int:
     if integral.needs_facet_permutations:
         raise ValueError("the fast assembly does not apply facet permutations")
     return int(ffi.cast("uintptr_t", integral.tabulate_tensor_float64))
+
+
+def _nodal_coefficients(form: fem.FormMetaClass, cell_dofs: np.ndarray) -> list:
+    """A form's coefficients as (value array, block size), in its kernel's order, for
+    the C++ loop to gather per cell; refuses any that is not P1 on the fields' dofmap,
+    and checks the layout against dolfinx's own packing once."""
+    num_cells = len(cell_dofs)
+    sources = []
+    for function in form.coefficients:
+        space = function.function_space
+        dofs = space.dofmap.list().array
+        if (space.element.needs_dof_transformations or space.dofmap.dof_layout.num_dofs != 3
+                or not np.array_equal(dofs.reshape(-1, 3)[:num_cells], cell_dofs)):
+            raise ValueError(f"the fast assembly takes P1 coefficients on the fields' dofmap; "
+                             f"{function.name} is not one")
+        sources.append((function.x.array, space.dofmap.index_map_bs))
+    if not sources:
+        return sources
+    packed = cpp.fem.pack_coefficients(form)[(fem.IntegralType.cell, -1)][:num_cells]
+    gathered = np.hstack([values.reshape(-1, bs)[cell_dofs].reshape(num_cells, -1)
+                          for values, bs in sources])
+    if not np.array_equal(gathered, packed):
+        raise ValueError("a form's coefficients are not laid out as dolfinx packs them")
+    return sources
 
 
 class InterleavedCellAssembler:
@@ -82,6 +107,9 @@ class InterleavedCellAssembler:
                   if form is not None]
         self._forms = [form for _, _, form in blocks]
         self._kernels = [_cell_kernel(form) for form in self._forms]
+        self._cell_dofs = np.ascontiguousarray(
+            spaces[0].dofmap.list.array.reshape(num_cells, -1), dtype=np.int32)
+        self._coefficients = [_nodal_coefficients(form, self._cell_dofs) for form in self._forms]
         # Every block's element-matrix entries as row * size + column (global), per cell.
         size = interleaving.matrix.getSize()[0]
         keys = [(element_rows[i][:, :, None] * size + element_rows[j][:, None, :])
@@ -126,10 +154,9 @@ class InterleavedCellAssembler:
         state raised: the PC refactorises)."""
         self.values[:] = 0.0
         geometry_kernels.add_cell_matrices(
-            self._kernels,
-            [cpp.fem.pack_coefficients(form)[(fem.IntegralType.cell, -1)] for form in self._forms],
+            self._kernels, self._coefficients,
             [cpp.fem.pack_constants(form) for form in self._forms],
-            self._positions, self._x, self._cell_nodes, self.values)
+            self._positions, self._x, self._cell_nodes, self._cell_dofs, self.values)
         if self._coo:
             set_coo_values(self.matrix, self.values)
         else:

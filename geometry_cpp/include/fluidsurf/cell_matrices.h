@@ -25,38 +25,54 @@ using CellKernel = void (*)(double* A, const double* w, const double* c,
                             const double* coordinate_dofs, const int* entity_local_index,
                             const std::uint8_t* quadrature_permutation);
 
-/// Per-cell rows of packed coefficients / value positions: row-major, any width.
-using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+/// Per-cell rows of value positions: row-major, any width.
 using RowMatrixXi = Eigen::Matrix<std::int32_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-/// One bilinear form's part of an assembly: its kernel, its packed coefficients (one row
-/// per cell, n_w columns, n_w may be 0), its packed constants, and the value-array
-/// position of every entry of every cell's element matrix (one row per cell, rows x
-/// cols of the element matrix, row-major).
+/// A kernel coefficient that is a P1 (or blocked P1) function: its value array, with
+/// block_size values per dof. For cell c the kernel reads, node k by node k,
+/// values[block_size * cell_dofs(c, k) + j], j = 0 .. block_size - 1 (dolfinx's packed
+/// layout for such a function, which add_cell_matrices builds per cell instead of the
+/// caller packing a table of every cell's values for every form).
+struct NodalCoefficient {
+  Eigen::Map<const VectorXd> values;
+  int block_size;
+};
+
+/// One bilinear form's part of an assembly: its kernel, its coefficients in the
+/// kernel's order (possibly none), its packed constants, and the value-array position
+/// of every entry of every cell's element matrix (one row per cell, rows x cols of the
+/// element matrix, row-major).
 struct CellBlock {
   CellKernel kernel;
-  Eigen::Map<const RowMatrixXd> coefficients;
+  std::vector<NodalCoefficient> coefficients;
   Eigen::Map<const VectorXd> constants;
   Eigen::Map<const RowMatrixXi> positions;
 };
 
 /// Adds every cell's element matrices, of every block, into the values of a CSR matrix:
 ///     values[b.positions(c, k)] += A_bc[k],   k = 0 .. b.positions.cols() - 1,
-/// where A_bc = b.kernel(b.coefficients.row(c), b.constants, coordinates of cell c's
-/// nodes). One loop over the cells calls all blocks' kernels for a cell in turn, so the
-/// coordinates are gathered once and the writes of one cell stay in the same rows
-/// (at the paper's resolution, 11 blocks: 40 % faster than a loop per block).
+/// where A_bc = b.kernel(w_bc, b.constants, coordinates of cell c's nodes) and w_bc
+/// the block's coefficients at cell c's dofs. One loop over the cells calls all blocks'
+/// kernels for a cell in turn, so the coordinates are gathered once and the writes of
+/// one cell stay in the same rows (at the paper's resolution, 11 blocks: 40 % faster
+/// than a loop per block); gathering the coefficients there too, from values the
+/// cell's blocks share, saves dolfinx's packing of a table per form (5 ms a step).
 ///
 /// @param[in] blocks  the forms' kernels, coefficients, constants and positions.
 /// @param[in] x  node coordinates, shape (n_nodes, 3), row-major.
-/// @param[in] cell_nodes  the nodes of each cell, shape (n_cells, 3), int32.
+/// @param[in] cell_nodes  the geometry nodes of each cell, shape (n_cells, 3), int32.
+/// @param[in] cell_dofs  the P1 dofs of each cell, shape (n_cells, 3), int32 (the
+///     coefficients' dofmap, which may number the nodes unlike cell_nodes).
 /// @param[in,out] values  the CSR value array, added into (the caller zeroes it).
-/// @throws std::invalid_argument if a block's kernel is null, its row counts differ
-///     from cell_nodes', a node index is outside [0, n_nodes) or a position outside
-///     [0, values.size()) (checked before any kernel call, so values is unchanged then).
+/// @throws std::invalid_argument if a block's kernel is null, its row count differs
+///     from cell_nodes', cell_dofs' shape differs from cell_nodes', a node index is
+///     outside [0, n_nodes), a position outside [0, values.size()), a block size is not
+///     positive or a coefficient has fewer than block_size * (largest dof + 1) values
+///     (checked before any kernel call, so values is unchanged then).
 void add_cell_matrices(const std::vector<CellBlock>& blocks,
                        const Eigen::Ref<const RowMatrixX3d>& x,
                        const Eigen::Ref<const RowMatrixX3i>& cell_nodes,
+                       const Eigen::Ref<const RowMatrixX3i>& cell_dofs,
                        Eigen::Ref<VectorXd> values);
 
 }  // namespace fluidsurf

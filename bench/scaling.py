@@ -12,10 +12,12 @@ because the lagged solvers' steps differ: a step that refreshes a factorisation 
 more than the steps that reuse it.)
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/scaling.py [--h 0.0668 0.0468 0.0334]
-        [--ranks 1 2] [--steps 10] [--repeats 1] [--scene demos/killing.toml]
+        [--ranks 1 2] [--steps 10] [--repeats 1] [--h2-over-tau 0.447] [--scene demos/killing.toml]
         [--set solver.method='"direct"'] [--restart 'runs/killing_h{h}/state.npz']
 
---restart times a late phase: each size starts from the state.npz that a run of the
+--h2-over-tau refines tau with h (tau = h^2 / value; the paper's convergence path is
+0.447, on which its stiff bending and viscous terms keep their weight against 1/tau);
+by default every size runs the scene's tau. --restart times a late phase: each size starts from the state.npz that a run of the
 same scene at that h wrote ({h} in the path is replaced by the size's h as given).
 
 Each run is a separate process (as a user would start it), so one size's memory and
@@ -63,6 +65,9 @@ def main():
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--warmup", type=int, default=3)
+    parser.add_argument("--h2-over-tau", type=float, default=None,
+                        help="refine tau with h on this path (the paper's: 0.447), "
+                             "tau = h^2 / value, instead of the scene's tau at every size")
     parser.add_argument("--repeats", type=int, default=1,
                         help="runs of each size and rank count, alternating the rank counts")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
@@ -74,13 +79,16 @@ def main():
     for h_text in args.h:
         h = float(h_text)
         restart = args.restart.replace("{h}", h_text) if args.restart else None
+        overrides = list(args.overrides)
+        if args.h2_over_tau:
+            overrides.append(f"time.tau={h * h / args.h2_over_tau:.6g}")
         # Repeats alternate the rank counts at one size, so that each speed-up compares
         # runs minutes apart (this VM's speed drifts by 15-30 % over minutes).
         for repeat in range(args.repeats):
             for ranks in args.ranks:
                 cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup,
-                                     args.overrides, restart)
-                runs.append({"h": h, "ranks": ranks, "repeat": repeat,
+                                     overrides, restart)
+                runs.append({"h": h, "tau": cost["tau"], "ranks": ranks, "repeat": repeat,
                              "vertices": cost["vertices"], "unknowns": cost["unknowns"],
                              "median_ms": cost["median_ms"],
                              "mean_total_ms": cost["mean_total_ms"],
@@ -124,7 +132,8 @@ def main():
         }
     machine = cost.get("cpu"), cost.get("machine")
     print(json.dumps({"benchmark": "step cost scaling", "scene": args.scene,
-                      "overrides": args.overrides, "restart": args.restart,
+                      "overrides": args.overrides, "h2_over_tau": args.h2_over_tau,
+                      "restart": args.restart,
                       "solver": cost.get("solver"), "steps": args.steps,
                       "repeats": args.repeats, "sizes": sizes, "serial_growth": growth,
                       "runs": runs, "cpu": machine[0], "machine": machine[1]}, indent=2))

@@ -34,7 +34,11 @@ def viscous_form(v, alpha, projection, choices: Choices):
     Q = P P, the same sum regrouped (P symmetric, the trace cyclic; Q != P because the
     interpolated normal is not of unit length between the vertices). FFCx does not
     regroup it itself: the literal form costs it 514 intermediate values per quadrature
-    point, this one 319 (entries equal to 3e-16 of the largest).
+    point, this one 319 (entries equal to 3e-16 of the largest). The v*-v* kernel at the
+    paper's resolution, one core, alternating: 16.4 -> 11.0 ms a step with -O3 alone;
+    11.9-16.4 -> 9.8-12.2 ms with solver/simulation.py's flags (three pairs, a noisy
+    hour). (Summing the row's other terms into one coefficient before FFCx sees them
+    made no difference beyond that noise, so they stay term by term.)
     """
     if choices.viscous == "covariant":
         squared = ufl.dot(projection, projection)
@@ -54,35 +58,26 @@ def tangential_velocity_row(unknowns: Unknowns, geometry: GeometryCoefficients,
     inertial = choices.flow == "navier-stokes"
 
     a: dict = {}
-    # The terms without derivatives of v*, (R v*, alpha) with one 3x3 coefficient R:
-    # P/tau, -K/Re, the normal penalty omega_t nu (x) nu and -V^(m-1) B. Summed before
-    # FFCx sees them (it keeps each term's products apart), and with the viscous form
-    # above, the v*-v* kernel takes 8.7 ms a step at the paper's resolution instead of
-    # 16 (one core); likewise the coupling to V below, 3.0 -> 1.8-2.5 ms.
-    reaction = P / tau - K / Re * ufl.Identity(3) + omega_t * ufl.outer(nu, nu)
-    if inertial:
-        reaction = reaction - V_old * B
-    add(a, "v", ufl.dot(ufl.dot(reaction, v), alpha) * dx)
+    add(a, "v", ufl.dot(ufl.dot(P, v), alpha) / tau * dx)
     add(a, "v", 1 / Re * viscous_form(v, alpha, P, choices) * dx)
+    add(a, "v", -1 / Re * K * ufl.dot(v, alpha) * dx)
+    add(a, "v", omega_t * ufl.dot(v, nu) * ufl.dot(nu, alpha) * dx)
     L = ufl.dot(ufl.dot(P, v_old), alpha) / tau * dx
     if inertial:
         add(a, "v", ufl.dot(ufl.dot(ufl.grad(v), v_old), alpha) * dx)
+        add(a, "v", -V_old * ufl.dot(ufl.dot(B, v), alpha) * dx)
         if choices.inertia == "newton":
             add(a, "v", ufl.dot(ufl.dot(ufl.grad(v_old), v), alpha) * dx)
             L += ufl.dot(ufl.dot(ufl.grad(v_old), v_old), alpha) * dx
 
     if unknowns.has("V"):
         V = unknowns.trial["V"]
-        # The coupling to V as (G grad V + V c, alpha): the viscous force
-        # -(1/Re)(H grad V - V grad H - 2 B grad V) and the inertial
-        # -V B v^(m-1) - V^(m-1) grad V - V grad V^(m-1).
-        G = -1 / Re * (H * ufl.Identity(3) - 2 * B)
-        c = 1 / Re * ufl.grad(H)
+        grad_V = ufl.grad(V)
+        viscous_coupling = H * grad_V - V * ufl.grad(H) - 2 * ufl.dot(B, grad_V)
+        add(a, "V", -1 / Re * ufl.dot(viscous_coupling, alpha) * dx)
         if inertial:
-            G = G - V_old * ufl.Identity(3)
-            c = c - ufl.dot(B, v_old) - ufl.grad(V_old)
-        add(a, "V", (ufl.dot(ufl.dot(G, ufl.grad(V)), alpha) + V * ufl.dot(c, alpha)) * dx)
-        if inertial:
+            add(a, "V", -V * ufl.dot(ufl.dot(B, v_old), alpha) * dx)
+            add(a, "V", -ufl.dot(V_old * grad_V + V * ufl.grad(V_old), alpha) * dx)
             L += -V_old * ufl.dot(ufl.dot(B, v_old), alpha) * dx
             L += -V_old * ufl.dot(ufl.grad(V_old), alpha) * dx
     return a, L

@@ -24,7 +24,7 @@ from __future__ import annotations
 import ufl
 
 from fluidsurf.forms.common import (Choices, GeometryCoefficients, Parameters, PreviousState,
-                                    Unknowns, add, covariant_gradient)
+                                    Unknowns, add)
 
 
 def viscous_form(v, alpha, projection, choices: Choices):

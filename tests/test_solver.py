@@ -15,7 +15,7 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from conftest import FLUIDSURF, mpirun_command, observed_orders, run_command
-from fluidsurf.forms.common import Choices
+from fluidsurf.forms.common import Choices, covariant_gradient
 from fluidsurf.forms.tangential_velocity import viscous_form
 from fluidsurf.solver.run import run_scene
 from fluidsurf.solver.scene import scene_from_dict
@@ -58,6 +58,32 @@ def killing_dissipation(h: float, viscous: str) -> float:
                          Choices(viscous=viscous))
             - simulation.gauss_curvature * ufl.dot(v, v)) * dx
     return fem.assemble_scalar(fem.form(form))
+
+
+def test_the_covariant_viscous_form_is_the_literal_one_regrouped():
+    """viscous_form writes (P grad v P, P grad alpha P) as (grad v Q, Q grad alpha),
+    Q = P P, for a cheaper kernel: the assembled matrices agree to round-off on a
+    perturbed sphere after a step (P not idempotent between the vertices)."""
+    from dolfinx.fem.petsc import assemble_matrix
+
+    simulation = Simulation(scene_from_dict(perturbed_scene(0.15, 0.005)), MPI.COMM_SELF)
+    simulation.step()
+    space = simulation.vector_space
+    v, alpha = ufl.TrialFunction(space), ufl.TestFunction(space)
+    P = ufl.Identity(3) - ufl.outer(simulation.normal, simulation.normal)
+    dx = ufl.Measure("dx", domain=simulation.mesh, metadata={"quadrature_degree": 4})
+    values = []
+    for form in (ufl.inner(covariant_gradient(v, P), covariant_gradient(alpha, P)),
+                 viscous_form(v, alpha, P, Choices(viscous="covariant"))):
+        matrix = assemble_matrix(fem.form(form * dx))
+        matrix.assemble()
+        values.append(matrix.getValuesCSR()[2])
+    literal, regrouped = values
+    assert np.abs(regrouped - literal).max() <= 1e-13 * np.abs(literal).max()
+    # Not the projection-free reading: the regrouping keeps P's effect.
+    cartesian = assemble_matrix(fem.form(viscous_form(v, alpha, P, Choices(viscous="cartesian")) * dx))
+    cartesian.assemble()
+    assert np.abs(cartesian.getValuesCSR()[2] - literal).max() > 1e-3 * np.abs(literal).max()
 
 
 def test_killing_field_is_free_of_viscous_dissipation_under_the_covariant_operator():

@@ -29,17 +29,23 @@ from fluidsurf import geometry as geometry_kernels
 from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values
 
 
+class FastAssemblyUnsupported(ValueError):
+    """The forms need something the fast assembly does not do (facet integrals, dof
+    transformations, coefficients other than P1 on the fields' dofmap): dolfinx's block
+    assembly, which does everything, serves instead."""
+
+
 def _cell_kernel(form: fem.FormMetaClass) -> int:
     """The address of the one cell kernel of a form; refuses anything else."""
     ufcx = form.ufcx_form
     # ufcx_integral_type: cell 0, exterior facet 1, interior facet 2.
     counts = [ufcx.num_integrals(kind) for kind in range(3)]
     if counts != [1, 0, 0] or ufcx.integral_ids(0)[0] != -1:
-        raise ValueError("the fast assembly takes forms with one cell integral over the whole "
+        raise FastAssemblyUnsupported("the fast assembly takes forms with one cell integral over the whole "
                          "mesh and no facet integrals")
     integral = ufcx.integrals(0)[0]
     if integral.needs_facet_permutations:
-        raise ValueError("the fast assembly does not apply facet permutations")
+        raise FastAssemblyUnsupported("the fast assembly does not apply facet permutations")
     return int(ffi.cast("uintptr_t", integral.tabulate_tensor_float64))
 
 
@@ -54,7 +60,7 @@ def _nodal_coefficients(form: fem.FormMetaClass, cell_dofs: np.ndarray) -> list:
         dofs = space.dofmap.list().array
         if (space.element.needs_dof_transformations or space.dofmap.dof_layout.num_dofs != 3
                 or not np.array_equal(dofs.reshape(-1, 3)[:num_cells], cell_dofs)):
-            raise ValueError(f"the fast assembly takes P1 coefficients on the fields' dofmap; "
+            raise FastAssemblyUnsupported(f"the fast assembly takes P1 coefficients on the fields' dofmap; "
                              f"{function.name} is not one")
         sources.append((function.x.array, space.dofmap.index_map_bs))
     if not sources:
@@ -81,7 +87,7 @@ class InterleavedCellAssembler:
         mesh = spaces[0].mesh
         for space in spaces:
             if space.element.needs_dof_transformations:
-                raise ValueError("the fast assembly takes elements without dof transformations")
+                raise FastAssemblyUnsupported("the fast assembly takes elements without dof transformations")
         self._x = mesh.geometry.x
         num_cells = mesh.topology.index_map(mesh.topology.dim).size_local
         self._cell_nodes = np.ascontiguousarray(

@@ -13,6 +13,7 @@ Measures every `output.every` steps, output as described in solver/run_output.py
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 
@@ -32,7 +33,7 @@ from fluidsurf.forms.normal_velocity import normal_velocity_row
 from fluidsurf.forms.pressure import pressure_row
 from fluidsurf.forms.tangential_velocity import tangential_velocity_row
 from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
-from fluidsurf.solver.cell_assembly import InterleavedCellAssembler
+from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
 from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.surfaces import Surface, create_surface
@@ -321,9 +322,15 @@ class Simulation:
         # dolfinx's block assembly and a copy each step.
         self.cell_assembler = None
         if self.cell_assembly:
-            self.cell_assembler = InterleavedCellAssembler(self.a, self.field_spaces,
-                                                           self.interleaving)
-            self.interleaving.use_matrix(self.cell_assembler.matrix)
+            try:
+                self.cell_assembler = InterleavedCellAssembler(self.a, self.field_spaces,
+                                                               self.interleaving)
+            except FastAssemblyUnsupported as reason:  # e.g. a form edited to need it
+                logging.getLogger(__name__).warning(
+                    "%s: the matrix is assembled by dolfinx's block assembly instead "
+                    "(correct, but slower)", reason)
+            else:
+                self.interleaving.use_matrix(self.cell_assembler.matrix)
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         splits = None

@@ -85,3 +85,38 @@ def test_add_cell_matrices_refuses_a_position_outside_the_values():
         geometry.add_cell_matrices([1], [[(np.zeros(8), 3)]], [np.zeros(0)], [positions], x,
                                    cells, cells, values)
     assert not values.any()
+
+def test_forms_the_fast_assembly_cannot_take_fall_back_to_the_block_assembly(monkeypatch, caplog):
+    """A coefficient other than P1 (here DG0, as an edited form might bring) is refused
+    by the fast assembly with FastAssemblyUnsupported, before anything is changed; a
+    Simulation whose forms are refused warns and assembles them with dolfinx's block
+    assembly, with the same solution."""
+    import ufl
+    from dolfinx import fem
+
+    from fluidsurf.solver import simulation as simulation_module
+    from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
+
+    scene = load_scene(str(ROOT / "demos" / "perturbed_sphere.toml"), overrides=["surface.h=0.2"])
+    fast = Simulation(scene, MPI.COMM_SELF)
+    cellwise = fem.Function(fem.FunctionSpace(fast.mesh, ("DG", 0)))
+    cellwise.x.array[:] = 2.0
+    V = fast.scalar_space
+    forms = [list(row) for row in fast.a]
+    forms[0][0] = fem.form(cellwise * ufl.TrialFunction(V) * ufl.TestFunction(V) * ufl.dx)
+    with pytest.raises(FastAssemblyUnsupported, match="P1 coefficients"):
+        InterleavedCellAssembler(forms, fast.field_spaces, fast.interleaving)
+
+    def refuse(*args):
+        raise FastAssemblyUnsupported("refused for the test")
+
+    monkeypatch.setattr(simulation_module, "InterleavedCellAssembler", refuse)
+    with caplog.at_level("WARNING"):
+        fallback = Simulation(scene, MPI.COMM_SELF)
+    assert fallback.cell_assembler is None
+    assert "refused for the test" in caplog.text and "block assembly" in caplog.text
+    for _ in range(2):
+        fast.step()
+        fallback.step()
+    scale = np.abs(fast.V.x.array).max()
+    assert scale > 0 and np.abs(fallback.V.x.array - fast.V.x.array).max() <= 1e-11 * scale

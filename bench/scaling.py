@@ -16,9 +16,10 @@ more than the steps that reuse it.)
         [--set solver.method='"direct"'] [--restart 'runs/killing_h{h}/state.npz']
 
 --h2-over-tau refines tau with h (tau = h^2 / value; the paper's convergence path is
-0.447, on which its stiff bending and viscous terms keep their weight against 1/tau);
-by default every size runs the scene's tau. --restart times a late phase: each size starts from the state.npz that a run of the
-same scene at that h wrote ({h} in the path is replaced by the size's h as given).
+0.447), which keeps the ratio of the viscous stiffness (~ 1/h^2) to the 1/tau mass
+fixed; by default every size runs the scene's tau. --restart times a late phase: each
+size starts from the state.npz that a run of the same scene at that h wrote ({h} in
+the path is replaced by the size's h as given).
 
 Each run is a separate process (as a user would start it), so one size's memory and
 MUMPS state do not affect the next. On a 2-core machine the 2-rank runs use both
@@ -101,10 +102,9 @@ def main():
     sizes = []
     for h_text in args.h:
         h = float(h_text)
-        size = {"h": h}
+        size = {"h": h, "unknowns": next(run["unknowns"] for run in runs if run["h"] == h)}
         for ranks in args.ranks:
             means = [run["mean_total_ms"] for run in runs if run["h"] == h and run["ranks"] == ranks]
-            size["unknowns"] = next(run["unknowns"] for run in runs if run["h"] == h)
             size[f"mean_ms_{ranks}_ranks"] = means
             size[f"median_of_means_{ranks}_ranks"] = round(statistics.median(means), 2)
         if 1 in args.ranks:

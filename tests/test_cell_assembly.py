@@ -11,10 +11,14 @@ import sys
 
 import numpy as np
 import pytest
+import ufl
+from dolfinx import fem
 from mpi4py import MPI
 
 from conftest import ROOT, mpirun_command, run_command
 from fluidsurf import geometry
+from fluidsurf.solver import simulation as simulation_module
+from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
 from test_reduced_models import DEMO_SCENES
@@ -91,12 +95,6 @@ def test_forms_the_fast_assembly_cannot_take_fall_back_to_the_block_assembly(mon
     by the fast assembly with FastAssemblyUnsupported, before anything is changed; a
     Simulation whose forms are refused warns and assembles them with dolfinx's block
     assembly, with the same solution."""
-    import ufl
-    from dolfinx import fem
-
-    from fluidsurf.solver import simulation as simulation_module
-    from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
-
     scene = load_scene(str(ROOT / "demos" / "perturbed_sphere.toml"), overrides=["surface.h=0.2"])
     fast = Simulation(scene, MPI.COMM_SELF)
     cellwise = fem.Function(fem.FunctionSpace(fast.mesh, ("DG", 0)))

@@ -7,12 +7,14 @@ times, each against the finest level run (the paper's Fig. 1 quantities).
 
     .venv/bin/python demos/convergence.py [--quick] [--levels N] [--t-end T]
         [--benchmark killing|perturbed|both] [--preset converged|paper]
-        [--work-precision] [--out DIR]
+        [--solver direct|lagged-lu|fieldsplit] [--work-precision] [--out DIR]
 
 --levels N takes the N coarsest of LEVELS (the paper's four from the third on).
+--solver picks the solver of the table's runs (default direct, the reference; the GMRES
+methods give its answer to their rtol, fieldsplit 5-15x faster at the finer levels).
 --work-precision also runs each level with every solver method and both presets and
 plots error against wall time (log-log), one line per (preset, solver); the error is
-measured against the finest converged/direct run. Output: convergence_<benchmark>.csv,
+measured against the finest run of --preset and --solver. Output: convergence_<benchmark>.csv,
 a Markdown table (.md) and PNGs in DIR (default runs/convergence[_quick]).
 """
 
@@ -142,12 +144,13 @@ def main():
     parser = demo_parser(__doc__)
     parser.add_argument("--benchmark", default="both", choices=["killing", "perturbed", "both"])
     parser.add_argument("--levels", type=int, default=None)
+    parser.add_argument("--solver", default="direct", choices=SOLVERS)
     parser.add_argument("--work-precision", action="store_true")
     args = parser.parse_args()
     levels = QUICK_LEVELS if args.quick else LEVELS[: args.levels or 4]
     out = pathlib.Path(args.out or f"runs/convergence{'_quick' if args.quick else ''}")
     benchmarks = ["killing", "perturbed"] if args.benchmark == "both" else [args.benchmark]
-    combos = [(args.preset, "direct")]
+    combos = [(args.preset, args.solver)]
     if args.work_precision:
         combos += [(p, s) for p in PRESETS for s in SOLVERS if (p, s) != combos[0]]
     summary = {}

@@ -3,18 +3,24 @@
 Killing benchmark: e = ||div_S v - V H|| at t_end on the paper's levels (h^2/tau fixed,
 Sec. 4.3), with EOC_h = log(e_i/e_(i+1)) / log(h_i/h_(i+1)) and EOC_tau likewise.
 Perturbed sphere: E_N, E_T at fixed times through the first peak and sigma_S at fixed
-times, each against the finest level run (the paper's Fig. 1 quantities).
+times, each against a reference run (the paper's Fig. 1 quantities).
 
     .venv/bin/python demos/convergence.py [--quick] [--levels N] [--t-end T]
         [--benchmark killing|perturbed|both] [--preset converged|paper]
-        [--solver direct|lagged-lu|fieldsplit] [--work-precision] [--out DIR]
+        [--solver direct|lagged-lu|fieldsplit] [--reference-level K] [--work-precision]
+        [--out DIR]
 
---levels N takes the N coarsest of LEVELS (the paper's four from the third on).
+--levels N takes the N coarsest of LEVELS (the paper's four from the second on; default
+4) or, with --quick, of QUICK_LEVELS (default all 3).
 --solver picks the solver of the table's runs (default direct, the reference; the GMRES
 methods give its answer to their rtol, fieldsplit 5-15x faster at the finer levels).
+--reference-level K (perturbed sphere): the errors are measured against one run at
+LEVELS[K-1], finer than every level of the table (default: the table's finest level,
+whose own error then is not in the others' and which gets none).
 --work-precision also runs each level with every solver method and both presets and
 plots error against wall time (log-log), one line per (preset, solver); the error is
-measured against the finest run of --preset and --solver. Output: convergence_<benchmark>.csv,
+measured against the reference run of --preset and --solver (the finest level's for
+the Killing benchmark's e, which needs none). Output: convergence_<benchmark>.csv,
 a Markdown table (.md) and PNGs in DIR (default runs/convergence[_quick]).
 """
 
@@ -145,9 +151,16 @@ def main():
     parser.add_argument("--benchmark", default="both", choices=["killing", "perturbed", "both"])
     parser.add_argument("--levels", type=int, default=None)
     parser.add_argument("--solver", default="direct", choices=SOLVERS)
+    parser.add_argument("--reference-level", type=int, default=None)
     parser.add_argument("--work-precision", action="store_true")
     args = parser.parse_args()
-    levels = QUICK_LEVELS if args.quick else LEVELS[: args.levels or 4]
+    all_levels = QUICK_LEVELS if args.quick else LEVELS
+    levels = all_levels[: args.levels or (len(QUICK_LEVELS) if args.quick else 4)]
+    if args.reference_level is not None:
+        if not len(levels) < args.reference_level <= len(all_levels):
+            parser.error(f"--reference-level {args.reference_level}: must be finer than the "
+                         f"table's {len(levels)} levels and at most {len(all_levels)}")
+        reference_level = all_levels[args.reference_level - 1]
     out = pathlib.Path(args.out or f"runs/convergence{'_quick' if args.quick else ''}")
     benchmarks = ["killing", "perturbed"] if args.benchmark == "both" else [args.benchmark]
     combos = [(args.preset, args.solver)]
@@ -167,22 +180,33 @@ def main():
                     print(f"{benchmark}: h = {h:g}, tau = {tau:.4g}, {preset}/{solver}: "
                           f"{run['steps']} steps in {run['wall_s']:.1f} s", flush=True)
         main_runs = runs[combos[0]]
-        reference = main_runs[-1] if benchmark == "perturbed" else None
+        reference = None
+        if benchmark == "perturbed":
+            reference = main_runs[-1]
+            if args.reference_level is not None:
+                h, tau = reference_level
+                reference = run_level(benchmark, h, level_tau(h, tau, t_end), t_end,
+                                      *combos[0], out / benchmark / f"h{h:g}_reference")
+                if MPI.COMM_WORLD.rank == 0:
+                    print(f"{benchmark}: reference h = {h:g}: {reference['steps']} steps in "
+                          f"{reference['wall_s']:.1f} s", flush=True)
+                main_runs = main_runs + [reference]
         rows = table(benchmark, main_runs, reference)
         summary[benchmark] = rows
         if MPI.COMM_WORLD.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
             write_table(rows, out / f"convergence_{benchmark}",
                         f"{benchmark}, preset {args.preset}, t_end = {t_end:g}"
-                        + (", errors against the finest level" if reference else ""))
+                        + (f", errors against h = {reference['h']:g}" if reference else ""))
             if args.work_precision:
-                _work_precision_plot(benchmark, runs, combos, out)
+                _work_precision_plot(benchmark, runs, combos, out,
+                                     reference or runs[combos[0]][-1])
     return summary
 
 
-def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.Path) -> None:
-    """Error against wall time, against the finest run of the first (preset, solver)."""
-    reference = runs[combos[0]][-1]
+def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.Path,
+                         reference: dict) -> None:
+    """Error against wall time (the perturbed sphere's against the reference run)."""
     plt = pyplot()
     figure, axis = plt.subplots(figsize=(6, 4.5))
     lines = []

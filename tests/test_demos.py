@@ -69,3 +69,28 @@ def test_quick_convergence_study_has_second_order_in_h(tmp_path):
         for solver in ("lagged-lu", "fieldsplit"):
             assert errors_of_level[solver] == pytest.approx(errors_of_level["direct"], rel=1e-6)
     assert (tmp_path / "work_precision_killing.png").exists()
+
+
+def test_perturbed_transient_against_a_finer_reference_level(tmp_path):
+    """--reference-level: the transient's errors are measured against a run one level
+    finer than the table's, so every level of the table gets an error and an order;
+    a reference level that is not finer is refused before any run."""
+    import csv
+
+    command = [sys.executable, str(ROOT / "demos" / "convergence.py"), "--quick",
+               "--benchmark", "perturbed", "--solver", "fieldsplit", "--out", str(tmp_path)]
+    refused = run_command(command + ["--levels", "2", "--reference-level", "2"], timeout=120)
+    assert refused.returncode == 2
+    assert "--reference-level 2: must be finer than the table's 2 levels" in refused.stderr
+    assert not (tmp_path / "perturbed").exists()
+
+    result = run_command(command + ["--levels", "2", "--reference-level", "3"], timeout=900)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    with open(tmp_path / "convergence_perturbed.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert [float(row["h"]) for row in rows] == [0.2, 0.14, 0.1]
+    errors = [float(row["err_E_N"]) for row in rows[:2]]
+    print("err_E_N", errors, "EOC_h", rows[1]["EOC_h"])
+    assert rows[2]["err_E_N"] == ""  # the reference itself
+    assert errors[0] > errors[1] > 0
+    assert float(rows[1]["EOC_h"]) > 0

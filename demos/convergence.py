@@ -206,34 +206,42 @@ def main():
 
 def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.Path,
                          reference: dict) -> None:
-    """Error against wall time (the perturbed sphere's against the reference run)."""
+    """Error against wall time, one line per (preset, solver): the Killing benchmark's e;
+    the perturbed sphere's E_N(t) and E_T(t) (one panel each) and sigma_S against the
+    reference run. CSV: one row per run, `error` being e or E_N's."""
+    keys = ["e"] if benchmark == "killing" else ["E_N", "E_T"]
     plt = pyplot()
-    figure, axis = plt.subplots(figsize=(6, 4.5))
+    figure, axes = plt.subplots(1, len(keys), figsize=(6 * len(keys), 4.5), squeeze=False)
     lines = []
     for preset, solver in combos:
-        walls, errors = [], []
+        points = []
         for run in runs[(preset, solver)]:
             if benchmark == "killing":
-                error = float(run["data"]["div_error"][-1])
+                errors = {"e": float(run["data"]["div_error"][-1])}
             elif run["h"] == reference["h"]:
                 # At the reference's own level the difference is only the preset's or
                 # the solver's (lagged-lu, fieldsplit: to their rtol), not a discretisation error.
                 continue
             else:
-                error = transient_error(run, reference)["E_N"]
-            walls.append(run["wall_s"])
-            errors.append(error)
-            lines.append({"preset": preset, "solver": solver, "h": run["h"], "tau": run["tau"],
-                          "loop_s": run["wall_s"], "error": error})
-        axis.loglog(walls, errors, "o-", label=f"{preset}, {solver}")
-    axis.set_xlabel("wall time of the time loop [s]")
-    axis.set_ylabel("e at t_end" if benchmark == "killing" else "rel. error of E_N(t)")
-    axis.legend()
-    axis.set_title(f"work-precision: {benchmark}")
+                errors = transient_error(run, reference)
+            points.append((run["wall_s"], errors))
+            line = {"preset": preset, "solver": solver, "h": run["h"], "tau": run["tau"],
+                    "loop_s": run["wall_s"], "error": errors[keys[0]]}
+            line.update({f"error_{k}": v for k, v in errors.items() if k != keys[0]})
+            lines.append(line)
+        for axis, key in zip(axes[0], keys):
+            axis.loglog([wall for wall, _ in points], [errors[key] for _, errors in points],
+                        "o-", label=f"{preset}, {solver}")
+    for axis, key in zip(axes[0], keys):
+        axis.set_xlabel("wall time of the time loop [s]")
+        axis.set_ylabel("e at t_end" if key == "e" else
+                        f"error of {key}(t) / peak, against h = {reference['h']:g}")
+        axis.legend()
+        axis.set_title(f"work-precision: {benchmark}" + ("" if key == "e" else f", {key}"))
     figure.tight_layout()
     figure.savefig(out / f"work_precision_{benchmark}.png", dpi=110)
     with open(out / f"work_precision_{benchmark}.csv", "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(lines[0]))
+        writer = csv.DictWriter(file, fieldnames=list(dict.fromkeys(k for l in lines for k in l)))
         writer.writeheader()
         writer.writerows(lines)
 

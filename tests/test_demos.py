@@ -74,7 +74,8 @@ def test_quick_convergence_study_has_second_order_in_h(tmp_path):
 def test_perturbed_transient_against_a_finer_reference_level(tmp_path):
     """--reference-level: the transient's errors are measured against a run one level
     finer than the table's, so every level of the table gets an error and an order;
-    a reference level that is not finer is refused before any run."""
+    a reference level that is not finer is refused before any run. With
+    --work-precision, E_N's and E_T's errors for every (preset, solver)."""
     import csv
 
     command = [sys.executable, str(ROOT / "demos" / "convergence.py"), "--quick",
@@ -84,7 +85,8 @@ def test_perturbed_transient_against_a_finer_reference_level(tmp_path):
     assert "--reference-level 2: must be finer than the table's 2 levels" in refused.stderr
     assert not (tmp_path / "perturbed").exists()
 
-    result = run_command(command + ["--levels", "2", "--reference-level", "3"], timeout=900)
+    result = run_command(command + ["--levels", "2", "--reference-level", "3",
+                                    "--work-precision"], timeout=900)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     with open(tmp_path / "convergence_perturbed.csv") as file:
         rows = list(csv.DictReader(file))
@@ -94,3 +96,12 @@ def test_perturbed_transient_against_a_finer_reference_level(tmp_path):
     assert rows[2]["err_E_N"] == ""  # the reference itself
     assert errors[0] > errors[1] > 0
     assert float(rows[1]["EOC_h"]) > 0
+    with open(tmp_path / "work_precision_perturbed.csv") as file:
+        points = list(csv.DictReader(file))
+    assert len(points) == 2 * 6  # two levels, three solvers, two presets
+    for point in points:
+        same_run = next(p for p in points if (p["preset"], p["h"], p["solver"])
+                        == (point["preset"], point["h"], "direct"))
+        for key in ("error", "error_E_T", "error_sigma_S"):  # E_N, E_T, sigma_S
+            assert float(point[key]) == pytest.approx(float(same_run[key]), rel=1e-6)
+    assert (tmp_path / "work_precision_perturbed.png").exists()

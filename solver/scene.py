@@ -141,8 +141,8 @@ class Solver:
     """Linear solver of the monolithic system.
 
     method: "fieldsplit" (the default where there is a tangential velocity: GMRES with a
-        block Gauss-Seidel preconditioner, ILU(1) on v* and a lagged MUMPS LU on the
-        scalar fields), "lagged-lu" (the default with flow = "none": GMRES
+        block Gauss-Seidel preconditioner, ILU(1) on v* and a lagged LU of vertex blocks
+        on the scalar fields), "lagged-lu" (the default with flow = "none": GMRES
         preconditioned by a MUMPS LU of an earlier step, refactorised when that is
         cheaper or GMRES needs more than `refactor_iterations`), "direct" (MUMPS LU
         every step, the reference) or "petsc" (only `petsc_options`, prefix-free

@@ -155,6 +155,9 @@ def main():
     parser.add_argument("--work-precision", action="store_true")
     args = parser.parse_args()
     all_levels = QUICK_LEVELS if args.quick else LEVELS
+    if args.levels is not None and not 1 <= args.levels <= len(all_levels):
+        parser.error(f"--levels {args.levels}: between 1 and {len(all_levels)}"
+                     + (" with --quick" if args.quick else ""))
     levels = all_levels[: args.levels or (len(QUICK_LEVELS) if args.quick else 4)]
     if args.reference_level is not None:
         if not len(levels) < args.reference_level <= len(all_levels):

@@ -83,6 +83,9 @@ def test_perturbed_transient_against_a_finer_reference_level(tmp_path):
     refused = run_command(command + ["--levels", "2", "--reference-level", "2"], timeout=120)
     assert refused.returncode == 2
     assert "--reference-level 2: must be finer than the table's 2 levels" in refused.stderr
+    refused = run_command(command + ["--levels", "4"], timeout=120)
+    assert refused.returncode == 2
+    assert "--levels 4: between 1 and 3 with --quick" in refused.stderr
     assert not (tmp_path / "perturbed").exists()
 
     result = run_command(command + ["--levels", "2", "--reference-level", "3",

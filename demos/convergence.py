@@ -13,7 +13,7 @@ times, each against a reference run (the paper's Fig. 1 quantities).
 --levels N takes the N coarsest of LEVELS (the paper's four from the second on; default
 4) or, with --quick, of QUICK_LEVELS (default all 3).
 --solver picks the solver of the table's runs (default direct, the reference; the GMRES
-methods give its answer to their rtol, fieldsplit 5-15x faster at the finer levels).
+methods give its answer to their rtol; fieldsplit is 5x faster at the paper's resolution).
 --reference-level K (perturbed sphere): the errors are measured against one run at
 LEVELS[K-1], finer than every level of the table (default: the table's finest level,
 whose own error then is not in the others' and which gets none).
@@ -244,7 +244,7 @@ def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.
     figure.tight_layout()
     figure.savefig(out / f"work_precision_{benchmark}.png", dpi=110)
     with open(out / f"work_precision_{benchmark}.csv", "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(dict.fromkeys(k for l in lines for k in l)))
+        writer = csv.DictWriter(file, fieldnames=list(dict.fromkeys(k for line in lines for k in line)))
         writer.writeheader()
         writer.writerows(lines)
 

@@ -244,7 +244,8 @@ def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.
     figure.tight_layout()
     figure.savefig(out / f"work_precision_{benchmark}.png", dpi=110)
     with open(out / f"work_precision_{benchmark}.csv", "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(dict.fromkeys(k for line in lines for k in line)))
+        columns_in_order = dict.fromkeys(key for line in lines for key in line)
+        writer = csv.DictWriter(file, fieldnames=list(columns_in_order))
         writer.writeheader()
         writer.writerows(lines)
 

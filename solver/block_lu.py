@@ -9,7 +9,7 @@ So the triangular solves, not the factorisation, dominate: at the paper's resolu
 while PETSc's own block-CSR (BAIJ) triangular solve on a METIS nested-dissection
 ordering of the vertices reads its 4.0M entries in 2.1 ms (about 15 GB/s). Its
 factorisation is slower than MUMPS's (246 ms against 88: no dense supernodes), a cost
-paid only at refreshes (measurements in the README).
+paid only at refreshes (measurements in docs/performance.md).
 
 METIS_NodeND (libmetis, a dependency of PETSc's SuiteSparse and of gmsh) is called
 through cffi on the vertex graph; the matrix is permuted once into that order, so that

@@ -12,7 +12,7 @@ coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
 
 - Serial: the positions are in the interleaved CSR matrix's own value array, so there
   is nothing to copy. At the paper's resolution (41,436 unknowns, 11 block forms) that
-  took the matrix from 124-129 ms a step to 37-55 ms (bench/step_cost.py, README),
+  took the matrix from 124-129 ms a step to 37-55 ms (bench/step_cost.py, docs/performance.md),
   with the same values to the last bit.
 - Parallel: the rows of ghost vertices belong to other ranks, so the entries are
   summed into a value array of the rank's distinct (row, column) pairs and handed to

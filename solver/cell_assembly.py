@@ -18,12 +18,19 @@ coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
   summed into a value array of the rank's distinct (row, column) pairs and handed to
   PETSc's COO assembly (MatSetValuesCOO: the exchange of ghost rows planned once by
   MatSetPreallocationCOO; solver/petsc_capi.py, as petsc4py 3.18 does not wrap them).
+
+The right-hand side's linear forms go through the same C++ loop (a cell vector is an
+element tensor with one row), into a value array of the rank's distinct rows: owned
+rows are copied into the interleaved vector, ghost rows added to their owners' by
+VecSetValues. That replaces dolfinx's assembly of each block vector, its ghost
+exchange and the copy into vertex order.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from dolfinx import cpp, fem
+from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
 from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values
@@ -78,12 +85,14 @@ class InterleavedCellAssembler:
     serial the interleaving's own, in parallel a COO-assembled one of the same layout).
 
     forms[i][j] (or None) couples field j's trial space to field i's test space;
+    vector_forms[i] (or None) is field i's right-hand side (assemble_vector);
     `spaces` are the fields' spaces, in the block order that `interleaving` was built
     with (which numbers each vertex's unknowns: VertexInterleaving.global_index).
     """
 
     def __init__(self, forms: list[list[fem.FormMetaClass | None]],
-                 spaces: list[fem.FunctionSpace], interleaving):
+                 spaces: list[fem.FunctionSpace], interleaving,
+                 vector_forms: list[fem.FormMetaClass | None] | None = None):
         mesh = spaces[0].mesh
         for space in spaces:
             if space.element.needs_dof_transformations:
@@ -116,6 +125,8 @@ class InterleavedCellAssembler:
         self._cell_dofs = np.ascontiguousarray(
             spaces[0].dofmap.list.array.reshape(num_cells, -1), dtype=np.int32)
         self._coefficients = [_nodal_coefficients(form, self._cell_dofs) for form in self._forms]
+        self._vector = _VectorBlocks(vector_forms or [], element_rows, self._cell_dofs,
+                                     interleaving.matrix.getOwnershipRange())
         # Every block's element-matrix entries as row * size + column (global), per cell.
         size = interleaving.matrix.getSize()[0]
         keys = [(element_rows[i][:, :, None] * size + element_rows[j][:, None, :])
@@ -167,3 +178,46 @@ class InterleavedCellAssembler:
             set_coo_values(self.matrix, self.values)
         else:
             self.matrix.assemble()
+
+    def assemble_vector(self, rhs: PETSc.Vec) -> None:
+        """Every right-hand-side form's cell vectors into rhs (interleaved layout)."""
+        blocks = self._vector
+        blocks.values[:] = 0.0
+        geometry_kernels.add_cell_matrices(
+            blocks.kernels, blocks.coefficients,
+            [cpp.fem.pack_constants(form) for form in blocks.forms],
+            blocks.positions, self._x, self._cell_nodes, self._cell_dofs, blocks.values)
+        owned = np.zeros(rhs.getLocalSize())
+        owned[blocks.owned_rows] = blocks.values[blocks.owned]
+        rhs.array[:] = owned
+        if rhs.getComm().getSize() > 1:
+            rhs.setValues(blocks.ghost_rows, blocks.values[blocks.ghost],
+                          addv=PETSc.InsertMode.ADD_VALUES)
+            rhs.assemblyBegin()
+            rhs.assemblyEnd()
+
+
+class _VectorBlocks:
+    """The right-hand side's forms for the cell loop: kernels, coefficients, and each
+    cell-vector entry's position in `values`, an array of the rank's distinct rows
+    (global interleaved indices `rows`), split into owned ones (local index
+    `owned_rows`) and the ghost ones of other ranks (`ghost_rows`)."""
+
+    def __init__(self, forms, element_rows, cell_dofs, ownership):
+        fields = [(f, form) for f, form in enumerate(forms) if form is not None]
+        self.forms = [form for _, form in fields]
+        self.kernels = [_cell_kernel(form) for form in self.forms]
+        self.coefficients = [_nodal_coefficients(form, cell_dofs) for form in self.forms]
+        keys = [element_rows[f] for f, _ in fields]
+        rows, inverse = np.unique(np.concatenate([k.ravel() for k in keys] or [[]])
+                                  .astype(np.int64), return_inverse=True)
+        self.positions, offset = [], 0
+        for k in keys:
+            self.positions.append(inverse[offset:offset + k.size].astype(np.int32).reshape(k.shape))
+            offset += k.size
+        self.values = np.zeros(len(rows))
+        start, end = ownership
+        self.owned = (rows >= start) & (rows < end)
+        self.ghost = ~self.owned
+        self.owned_rows = rows[self.owned] - start
+        self.ghost_rows = rows[self.ghost].astype(PETSc.IntType)

@@ -324,7 +324,7 @@ class Simulation:
         if self.cell_assembly:
             try:
                 self.cell_assembler = InterleavedCellAssembler(self.a, self.field_spaces,
-                                                               self.interleaving)
+                                                               self.interleaving, self.L)
             except FastAssemblyUnsupported as reason:  # e.g. a form edited to need it
                 logging.getLogger(__name__).warning(
                     "%s: the matrix is assembled by dolfinx's block assembly instead "
@@ -358,13 +358,16 @@ class Simulation:
         self.A.assemble()
 
     def _assemble(self):
-        """The step's matrix (in interleaved order) and right-hand side(s)."""
+        """The step's matrix and right-hand side (in interleaved order), and the volume
+        constraint's vector."""
         if self.cell_assembler is not None:
             self.cell_assembler.assemble()
+            self.cell_assembler.assemble_vector(self.interleaving.rhs)
         else:
             self._assemble_blocks()
             self.interleaving.update_matrix(self.A)
-        self._assemble_block_vector(self.b, self.L)
+            self._assemble_block_vector(self.b, self.L)
+            self.interleaving.to_interleaved(self.b, self.interleaving.rhs)
         if self.volume_variation is not None:
             self._assemble_volume_vector()
 
@@ -434,7 +437,6 @@ class Simulation:
         serves both solves.
         """
         interleaving = self.interleaving
-        interleaving.to_interleaved(self.b, interleaving.rhs)
         interleaving.to_interleaved(self.x, interleaving.solution)
         self.last_stats = self.solver.solve(interleaving.rhs, interleaving.solution)
         if self.volume_variation is not None:

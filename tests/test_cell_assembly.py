@@ -44,6 +44,10 @@ def test_fast_assembly_matches_the_block_assembly(name):
     assert np.array_equal(ia, ib) and np.array_equal(ja, jb)
     assert np.abs(va - vb).max() <= 1e-13 * np.abs(vb).max()
     assert np.abs(va).max() > 0
+    # The right-hand side, by the same cell loop against dolfinx's block vectors.
+    ra, rb = fast.interleaving.rhs.array, blocks.interleaving.rhs.array
+    assert np.abs(rb).max() > 0
+    assert np.abs(ra - rb).max() <= 1e-13 * np.abs(rb).max()
     for a, b in ((fast.V, blocks.V), (fast.v, blocks.v), (fast.p, blocks.p)):
         scale = max(np.abs(b.x.array).max(), 1e-300)
         assert np.abs(a.x.array - b.x.array).max() <= 1e-11 * scale
@@ -52,9 +56,10 @@ def test_fast_assembly_matches_the_block_assembly(name):
 @pytest.mark.mpi
 def test_parallel_fast_assembly_matches_the_block_assembly():
     """Two ranks, one distributed mesh per scene: the full model, one without bending and
-    a fixed surface (other field sets, so other blocks)."""
+    a fixed surface (other field sets, so other blocks), and the Killing benchmark,
+    whose initial rotation brings the flow's terms into the right-hand side."""
     scenes = [str(ROOT / "demos" / f"{name}.toml")
-              for name in ("perturbed_sphere", "no_bending", "fixed_sphere_stokes")]
+              for name in ("perturbed_sphere", "no_bending", "fixed_sphere_stokes", "killing")]
     result = run_command(mpirun_command(2) + [sys.executable, str(ROOT / "tests" /
                                                                   "mpi_cell_assembly.py"),
                                               *scenes], timeout=600)
@@ -65,6 +70,7 @@ def test_parallel_fast_assembly_matches_the_block_assembly():
         assert comparison["fast_path"], scene
         assert comparison["nonzeros"][0] == comparison["nonzeros"][1] > 0, scene
         assert comparison["difference"] <= 1e-13, scene
+        assert comparison["rhs_difference"] <= 1e-13, scene
 
 
 def test_add_cell_matrices_refuses_a_position_outside_the_values():

@@ -136,13 +136,7 @@ class InterleavedCellAssembler:
             # pairs: the cell loop sums what the rank's own cells share, so PETSc's COO
             # assembly gets each pair once (at 13k vertices on 2 ranks 1.2M instead
             # of 3M entries a rank: 3-9 ms instead of 19-23).
-            pairs, inverse = np.unique(np.concatenate([k.ravel() for k in keys]),
-                                       return_inverse=True)
-            self._positions, offset = [], 0
-            for k in keys:
-                self._positions.append(
-                    inverse[offset:offset + k.size].astype(np.int32).reshape(k.shape))
-                offset += k.size
+            pairs, self._positions = _distinct_positions(keys)
             self._coo = True
             self.values = np.zeros(len(pairs))
             self.matrix = coo_matrix(mesh.comm, interleaving.matrix.getSizes(),
@@ -197,24 +191,30 @@ class InterleavedCellAssembler:
             rhs.assemblyEnd()
 
 
+def _distinct_positions(keys: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The distinct values of all key arrays (sorted) and, for each array, the position
+    of each of its entries among them (int32, the array's shape)."""
+    distinct, inverse = np.unique(np.concatenate([k.ravel() for k in keys] or [[]])
+                                  .astype(np.int64), return_inverse=True)
+    positions, offset = [], 0
+    for k in keys:
+        positions.append(inverse[offset:offset + k.size].astype(np.int32).reshape(k.shape))
+        offset += k.size
+    return distinct, positions
+
+
 class _VectorBlocks:
     """The right-hand side's forms for the cell loop: kernels, coefficients, and each
-    cell-vector entry's position in `values`, an array of the rank's distinct rows
-    (global interleaved indices `rows`), split into owned ones (local index
-    `owned_rows`) and the ghost ones of other ranks (`ghost_rows`)."""
+    cell-vector entry's position in `values`, an array over the rank's distinct rows
+    (global interleaved indices), which split into owned ones (their local indices
+    `owned_rows`) and ghost ones, owned by other ranks (`ghost_rows`)."""
 
     def __init__(self, forms, element_rows, cell_dofs, ownership):
         fields = [(f, form) for f, form in enumerate(forms) if form is not None]
         self.forms = [form for _, form in fields]
         self.kernels = [_cell_kernel(form) for form in self.forms]
         self.coefficients = [_nodal_coefficients(form, cell_dofs) for form in self.forms]
-        keys = [element_rows[f] for f, _ in fields]
-        rows, inverse = np.unique(np.concatenate([k.ravel() for k in keys] or [[]])
-                                  .astype(np.int64), return_inverse=True)
-        self.positions, offset = [], 0
-        for k in keys:
-            self.positions.append(inverse[offset:offset + k.size].astype(np.int32).reshape(k.shape))
-            offset += k.size
+        rows, self.positions = _distinct_positions([element_rows[f] for f, _ in fields])
         self.values = np.zeros(len(rows))
         start, end = ownership
         self.owned = (rows >= start) & (rows < end)

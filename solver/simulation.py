@@ -327,7 +327,7 @@ class Simulation:
                                                                self.interleaving, self.L)
             except FastAssemblyUnsupported as reason:  # e.g. a form edited to need it
                 logging.getLogger(__name__).warning(
-                    "%s: the matrix is assembled by dolfinx's block assembly instead "
+                    "%s: the system is assembled by dolfinx's block assembly instead "
                     "(correct, but slower)", reason)
             else:
                 self.interleaving.use_matrix(self.cell_assembler.matrix)

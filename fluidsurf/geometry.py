@@ -399,12 +399,13 @@ def check_surface(x: npt.ArrayLike, cells: npt.ArrayLike) -> SurfaceCheck:
 def add_cell_matrices(kernels: list[int], coefficients: list, constants: list,
                       positions: list[np.ndarray], x: npt.ArrayLike, cell_nodes: npt.ArrayLike,
                       cell_dofs: npt.ArrayLike, values: np.ndarray) -> None:
-    """``values[positions[b][c, k]] += A_bc[k]`` for every block ``b`` and cell ``c``: a
-    matrix assembly into the value array of a CSR matrix whose pattern is fixed (C++
+    """``values[positions[b][c, k]] += A_bc[k]`` for every block ``b`` and cell ``c``: an
+    assembly into the value array of a CSR matrix whose pattern is fixed, or of a vector
+    (a linear form's cell vector is an element tensor of one row) (C++
     ``add_cell_matrices``; one loop over the cells, all blocks per cell).
 
     ``kernels[b]`` is the address of a UFCx cell kernel (FFCx's
-    ``tabulate_tensor_float64``) that adds block ``b``'s row-major element matrix of one
+    ``tabulate_tensor_float64``) that adds block ``b``'s row-major element tensor of one
     cell from its coefficients, ``constants[b]`` and the coordinates of the cell's nodes
     ``x[cell_nodes[c]]``. ``coefficients[b]`` lists the block's P1 coefficients in the
     kernel's order as ``(values, block_size)``: for cell ``c`` the kernel gets, node by

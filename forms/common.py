@@ -116,11 +116,6 @@ def measure(mesh, choices: Choices):
     return ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": choices.quadrature_degree})
 
 
-def covariant_gradient(vector, projection):
-    """P (grad w) P: the covariant gradient of a tangential field in Cartesian form."""
-    return ufl.dot(projection, ufl.dot(ufl.grad(vector), projection))
-
-
 def surface_divergence(vector, normal):
     """div_S w = div w - nu . (grad w) nu for the extended field (paper, Sec. 3.2)."""
     return ufl.div(vector) - ufl.dot(normal, ufl.dot(ufl.grad(vector), normal))

@@ -48,8 +48,8 @@ def _cell_kernel(form: fem.FormMetaClass) -> int:
     # ufcx_integral_type: cell 0, exterior facet 1, interior facet 2.
     counts = [ufcx.num_integrals(kind) for kind in range(3)]
     if counts != [1, 0, 0] or ufcx.integral_ids(0)[0] != -1:
-        raise FastAssemblyUnsupported("the fast assembly takes forms with one cell integral over the whole "
-                         "mesh and no facet integrals")
+        raise FastAssemblyUnsupported("the fast assembly takes forms with one cell integral "
+                                      "over the whole mesh and no facet integrals")
     integral = ufcx.integrals(0)[0]
     if integral.needs_facet_permutations:
         raise FastAssemblyUnsupported("the fast assembly does not apply facet permutations")
@@ -67,8 +67,8 @@ def _nodal_coefficients(form: fem.FormMetaClass, cell_dofs: np.ndarray) -> list:
         dofs = space.dofmap.list().array
         if (space.element.needs_dof_transformations or space.dofmap.dof_layout.num_dofs != 3
                 or not np.array_equal(dofs.reshape(-1, 3)[:num_cells], cell_dofs)):
-            raise FastAssemblyUnsupported(f"the fast assembly takes P1 coefficients on the fields' dofmap; "
-                             f"{function.name} is not one")
+            raise FastAssemblyUnsupported("the fast assembly takes P1 coefficients on the "
+                                          f"fields' dofmap; {function.name} is not one")
         sources.append((function.x.array, space.dofmap.index_map_bs))
     if not sources:
         return sources
@@ -96,7 +96,8 @@ class InterleavedCellAssembler:
         mesh = spaces[0].mesh
         for space in spaces:
             if space.element.needs_dof_transformations:
-                raise FastAssemblyUnsupported("the fast assembly takes elements without dof transformations")
+                raise FastAssemblyUnsupported("the fast assembly takes elements without dof "
+                                              "transformations")
         self._x = mesh.geometry.x
         num_cells = mesh.topology.index_map(mesh.topology.dim).size_local
         self._cell_nodes = np.ascontiguousarray(
@@ -181,9 +182,8 @@ class InterleavedCellAssembler:
             blocks.kernels, blocks.coefficients,
             [cpp.fem.pack_constants(form) for form in blocks.forms],
             blocks.positions, self._x, self._cell_nodes, self._cell_dofs, blocks.values)
-        owned = np.zeros(rhs.getLocalSize())
-        owned[blocks.owned_rows] = blocks.values[blocks.owned]
-        rhs.array[:] = owned
+        blocks.owned_values[blocks.owned_rows] = blocks.values[blocks.owned]
+        rhs.array[:] = blocks.owned_values
         if rhs.getComm().getSize() > 1:
             rhs.setValues(blocks.ghost_rows, blocks.values[blocks.ghost],
                           addv=PETSc.InsertMode.ADD_VALUES)
@@ -206,8 +206,9 @@ def _distinct_positions(keys: list[np.ndarray]) -> tuple[np.ndarray, list[np.nda
 class _VectorBlocks:
     """The right-hand side's forms for the cell loop: kernels, coefficients, and each
     cell-vector entry's position in `values`, an array over the rank's distinct rows
-    (global interleaved indices), which split into owned ones (their local indices
-    `owned_rows`) and ghost ones, owned by other ranks (`ghost_rows`)."""
+    (global interleaved indices, sorted). The owned ones are the slice `owned` of it
+    (their local indices `owned_rows`, copied through `owned_values`, the rank's whole
+    vector); the others, `ghost`, are other ranks' rows (`ghost_rows`)."""
 
     def __init__(self, forms, element_rows, cell_dofs, ownership):
         fields = [(f, form) for f, form in enumerate(forms) if form is not None]
@@ -217,7 +218,9 @@ class _VectorBlocks:
         rows, self.positions = _distinct_positions([element_rows[f] for f, _ in fields])
         self.values = np.zeros(len(rows))
         start, end = ownership
-        self.owned = (rows >= start) & (rows < end)
-        self.ghost = ~self.owned
+        first, last = np.searchsorted(rows, [start, end])
+        self.owned = slice(first, last)
+        self.ghost = np.r_[0:first, last:len(rows)]
         self.owned_rows = rows[self.owned] - start
         self.ghost_rows = rows[self.ghost].astype(PETSc.IntType)
+        self.owned_values = np.zeros(end - start)  # rows no local cell touches stay 0

@@ -315,9 +315,10 @@ class Simulation:
         self._assemble_blocks()  # the interleaved copy takes the assembled nonzero pattern
         # fieldsplit: v* apart from the scalar fields, so that each split is a range of rows.
         split = solver.method == "fieldsplit"
+        split_fields = self._split_fields()
         self.interleaving = VertexInterleaving(
             self.A, [bs for _, bs in self.maps], self.geometry.n_owned,
-            list(self._split_fields()) if split else None)
+            list(split_fields) if split else None)
         # Assembly straight into the interleaved matrix (solver/cell_assembly.py), or
         # dolfinx's block assembly and a copy each step.
         self.cell_assembler = None
@@ -335,11 +336,10 @@ class Simulation:
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         splits = None
         if split:
-            splits = tuple(self.interleaving.field_rows(group) for group in self._split_fields())
+            splits = tuple(self.interleaving.field_rows(group) for group in split_fields)
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
-                                       splits=splits,
-                                       scalars_per_vertex=len(self._split_fields()[1]))
+                                       splits=splits, scalars_per_vertex=len(split_fields[1]))
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}

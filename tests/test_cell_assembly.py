@@ -96,6 +96,7 @@ def test_add_cell_matrices_refuses_a_position_outside_the_values():
                                    cells, cells, values)
     assert not values.any()
 
+
 def test_forms_the_fast_assembly_cannot_take_fall_back_to_the_block_assembly(monkeypatch, caplog):
     """A coefficient other than P1 (here DG0, as an edited form might bring) is refused
     by the fast assembly with FastAssemblyUnsupported, before anything is changed; a

@@ -15,7 +15,7 @@ from dolfinx import fem
 from mpi4py import MPI
 
 from conftest import FLUIDSURF, mpirun_command, observed_orders, run_command
-from fluidsurf.forms.common import Choices, covariant_gradient
+from fluidsurf.forms.common import Choices
 from fluidsurf.forms.tangential_velocity import viscous_form
 from fluidsurf.solver.run import run_scene
 from fluidsurf.solver.scene import scene_from_dict
@@ -58,6 +58,12 @@ def killing_dissipation(h: float, viscous: str) -> float:
                          Choices(viscous=viscous))
             - simulation.gauss_curvature * ufl.dot(v, v)) * dx
     return fem.assemble_scalar(fem.form(form))
+
+
+def covariant_gradient(vector, projection):
+    """P (grad w) P, the covariant gradient of a tangential field in Cartesian form: the
+    literal reading that viscous_form regroups."""
+    return ufl.dot(projection, ufl.dot(ufl.grad(vector), projection))
 
 
 def test_the_covariant_viscous_form_is_the_literal_one_regrouped():

@@ -49,7 +49,8 @@ struct CellBlock {
   Eigen::Map<const RowMatrixXi> positions;
 };
 
-/// Adds every cell's element matrices, of every block, into the values of a CSR matrix:
+/// Adds every cell's element tensors, of every block, into the values of a CSR matrix
+/// (or of a vector: a linear form's cell vector is an element tensor of one row):
 ///     values[b.positions(c, k)] += A_bc[k],   k = 0 .. b.positions.cols() - 1,
 /// where A_bc = b.kernel(w_bc, b.constants, coordinates of cell c's nodes) and w_bc
 /// the block's coefficients at cell c's dofs. One loop over the cells calls all blocks'

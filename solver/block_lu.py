@@ -27,7 +27,7 @@ import cffi
 import numpy as np
 from petsc4py import PETSc
 
-from fluidsurf.solver.linear_solver import SolverFailure
+from fluidsurf.solver.errors import SolverFailure
 from fluidsurf.solver.petsc_capi import failed_reason
 
 _ffi = cffi.FFI()

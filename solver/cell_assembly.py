@@ -33,6 +33,7 @@ from dolfinx import cpp, fem
 from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
+from fluidsurf.solver.block_sweep import SplitRows, stacked_rows
 from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values
 
 
@@ -88,11 +89,16 @@ class InterleavedCellAssembler:
     vector_forms[i] (or None) is field i's right-hand side (assemble_vector);
     `spaces` are the fields' spaces, in the block order that `interleaving` was built
     with (which numbers each vertex's unknowns: VertexInterleaving.global_index).
+    split: also keep the blocks of fieldsplit's sweep current (`split_rows`, for the
+    interleaving's two groups of rows: solver/block_sweep.py): serially the row blocks
+    are views of the matrix's arrays and v*'s block a gather of its values; in
+    parallel only they are assembled (COO), and `matrix` is their stack.
     """
 
     def __init__(self, forms: list[list[fem.FormMetaClass | None]],
                  spaces: list[fem.FunctionSpace], interleaving,
-                 vector_forms: list[fem.FormMetaClass | None] | None = None):
+                 vector_forms: list[fem.FormMetaClass | None] | None = None,
+                 split: bool = False):
         mesh = spaces[0].mesh
         for space in spaces:
             if space.element.needs_dof_transformations:
@@ -132,25 +138,29 @@ class InterleavedCellAssembler:
         size = interleaving.matrix.getSize()[0]
         keys = [(element_rows[i][:, :, None] * size + element_rows[j][:, None, :])
                 .reshape(num_cells, -1) for i, j, _ in blocks]
+        self.split_rows = None
+        self._coo = distributed
         if distributed:
             # Each entry's position is its (row, column) pair's among this rank's distinct
             # pairs: the cell loop sums what the rank's own cells share, so PETSc's COO
             # assembly gets each pair once (at 13k vertices on 2 ranks 1.2M instead
             # of 3M entries a rank: 3-9 ms instead of 19-23).
             pairs, self._positions = _distinct_positions(keys)
-            self._coo = True
             self.values = np.zeros(len(pairs))
-            self.matrix = coo_matrix(mesh.comm, interleaving.matrix.getSizes(),
-                                     pairs // size, pairs % size)
+            if split:
+                self._split_coo(interleaving, pairs // size, pairs % size)
+            else:
+                self.matrix = coo_matrix(mesh.comm, interleaving.matrix.getSizes(),
+                                         pairs // size, pairs % size)
             return
         if interleaving.values is None:
             raise ValueError("the serial fast assembly needs the interleaved CSR arrays")
-        self._coo = False
         self.matrix = interleaving.matrix
         self.values = interleaving.values
         indptr, indices, _ = self.matrix.getValuesCSR()
+        entry_rows = np.repeat(np.arange(size, dtype=np.int64), np.diff(indptr))
         # CSR columns are sorted within each row, so row * size + column is sorted.
-        pattern = np.repeat(np.arange(size, dtype=np.int64), np.diff(indptr)) * size + indices
+        pattern = entry_rows * size + indices
         self._positions = []
         for (i, j, _), wanted in zip(blocks, keys):
             positions = np.searchsorted(pattern, wanted)
@@ -160,6 +170,66 @@ class InterleavedCellAssembler:
                 raise ValueError(f"block ({i}, {j}) has entries outside the matrix's "
                                  "nonzero pattern")
             self._positions.append(positions.astype(np.int32))
+        if split:
+            self._split_views(interleaving, indptr, indices, entry_rows)
+
+    def _split_views(self, interleaving, indptr, indices, entry_rows) -> None:
+        """Serial split_rows: each group's rows are one range of the CSR matrix's rows,
+        so its row block is a matrix on slices of the CSR arrays (the values shared:
+        nothing to copy); v*'s block gathers its entries' values each step."""
+        size = len(indptr) - 1
+        row_group, _ = interleaving.group_positions(np.arange(size))
+        row_blocks = []
+        for group in (0, 1):
+            first, last = np.flatnonzero(row_group == group)[[0, -1]]
+            if not np.all(row_group[first:last + 1] == group):
+                raise ValueError(f"group {group}'s rows are not one range of rows")
+            begin, end = indptr[first], indptr[last + 1]
+            row_blocks.append(PETSc.Mat().createAIJWithArrays(
+                (last + 1 - first, size),
+                ((indptr[first:last + 2] - begin).astype(PETSc.IntType),
+                 indices[begin:end], self.values[begin:end]), comm=PETSc.COMM_SELF))
+        column_group, column_index = interleaving.group_positions(indices)
+        self._v_entries = np.flatnonzero((row_group[entry_rows] == 0) & (column_group == 0))
+        self._v_values = self.values[self._v_entries]
+        v_rows = interleaving.group_sizes(0)[0]
+        v_indptr = np.searchsorted(entry_rows[self._v_entries], np.arange(v_rows + 1))
+        v_block = PETSc.Mat().createAIJWithArrays(
+            (v_rows, v_rows), (v_indptr.astype(PETSc.IntType),
+                               column_index[self._v_entries].astype(PETSc.IntType),
+                               self._v_values), comm=PETSc.COMM_SELF)
+        for block in (*row_blocks, v_block):
+            block.assemble()
+        self.split_rows = SplitRows(interleaving.group_rows(), tuple(row_blocks), v_block,
+                                    matrix=self.matrix)
+
+    def _split_coo(self, interleaving, rows: np.ndarray, columns: np.ndarray) -> None:
+        """Parallel split_rows: the rank's distinct pairs (rows, columns) regrouped by
+        the group of their row, so that each row block's COO values are one slice of
+        `values`; v*'s block gathers its pairs' values; `matrix` is the row blocks'
+        stack (nothing assembles the whole matrix)."""
+        comm = interleaving.matrix.getComm()
+        row_group, row_index = interleaving.group_positions(rows)
+        order = np.argsort(row_group, kind="stable")  # within a group still sorted
+        place = np.empty_like(order)
+        place[order] = np.arange(len(order))
+        self._positions = [place[p].astype(np.int32) for p in self._positions]
+        rows, columns, row_group, row_index = (a[order] for a in (rows, columns, row_group,
+                                                                  row_index))
+        bounds = np.searchsorted(row_group, [0, 1, 2])
+        self._row_slices = [slice(bounds[g], bounds[g + 1]) for g in (0, 1)]
+        columns_of_system = interleaving.matrix.getSizes()[1]
+        row_blocks = tuple(coo_matrix(comm, (interleaving.group_sizes(g), columns_of_system),
+                                      row_index[part], columns[part])
+                           for g, part in enumerate(self._row_slices))
+        column_group, column_index = interleaving.group_positions(columns)
+        self._v_entries = np.flatnonzero((row_group == 0) & (column_group == 0))
+        self._v_values = np.zeros(len(self._v_entries))
+        v_sizes = interleaving.group_sizes(0)
+        v_block = coo_matrix(comm, (v_sizes, v_sizes), row_index[self._v_entries],
+                             column_index[self._v_entries])
+        self.split_rows = SplitRows(interleaving.group_rows(), row_blocks, v_block)
+        self.matrix = stacked_rows(self.split_rows)
 
     def assemble(self) -> None:
         """Every form's cell matrices into the matrix, which is marked changed (its
@@ -169,10 +239,20 @@ class InterleavedCellAssembler:
             self._kernels, self._coefficients,
             [cpp.fem.pack_constants(form) for form in self._forms],
             self._positions, self._x, self._cell_nodes, self._cell_dofs, self.values)
-        if self._coo:
+        split = self.split_rows
+        if split is not None:
+            np.take(self.values, self._v_entries, out=self._v_values)
+        if self._coo and split is not None:
+            for rows, part in zip(split.row_blocks, self._row_slices):
+                set_coo_values(rows, self.values[part])
+            set_coo_values(split.v_block, self._v_values)
+        elif self._coo:
             set_coo_values(self.matrix, self.values)
         else:
             self.matrix.assemble()
+            if split is not None:  # views of the values: only their state is raised
+                for block in (*split.row_blocks, split.v_block):
+                    block.stateIncrease()
 
     def assemble_vector(self, rhs: PETSc.Vec) -> None:
         """Every right-hand-side form's cell vectors into rhs (interleaved layout)."""

@@ -1,4 +1,4 @@
-"""Errors that fluidsurf raises for bad input, before any expensive work."""
+"""Errors that fluidsurf raises: bad input (before any expensive work), failed solves."""
 
 
 class InputError(ValueError):
@@ -7,3 +7,7 @@ class InputError(ValueError):
 
 class SurfaceError(ValueError):
     """A surface (file or generated) cannot be used: it names the file and the problem."""
+
+
+class SolverFailure(RuntimeError):
+    """The linear solve did not converge or gave a non-finite solution."""

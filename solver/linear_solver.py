@@ -52,9 +52,8 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-
-class SolverFailure(RuntimeError):
-    """The linear solve did not converge or gave a non-finite solution."""
+from fluidsurf.solver.block_sweep import BlockSweep, SplitRows
+from fluidsurf.solver.errors import SolverFailure
 
 
 @dataclasses.dataclass
@@ -80,12 +79,8 @@ MAX_BACKOFF = 32
 #: (and the step solved again), and with a fresh one before the solve has failed.
 LAGGED_SPLIT_ITERATIONS = 30
 FRESH_SPLIT_ITERATIONS = 200
-#: fieldsplit's sub-solvers (under the solver's prefix; scene petsc_options override).
-SPLIT_OPTIONS = {
-    "pc_fieldsplit_type": "symmetric_multiplicative",  # v*, scalars, v*
-    "fieldsplit_v_ksp_type": "preonly",
-    "fieldsplit_scalars_ksp_type": "preonly",
-}
+#: fieldsplit's sub-solvers (solver/block_sweep.py), preonly KSPs under the prefixes
+#: fieldsplit_v_ and fieldsplit_scalars_ of the solver's (scene petsc_options override).
 #: One rank: v* by ILU(1); the scalar block by PETSc's LU of vertex blocks in METIS's
 #: nested-dissection order (solver/block_lu.py: its triangular solve, paid every
 #: iteration, is 5x faster than MUMPS's).
@@ -145,9 +140,11 @@ class VertexInterleaving:
             raise ValueError(f"the groups {groups} do not hold each of the "
                              f"{len(block_sizes)} fields once")
         self.block_sizes = list(block_sizes)
+        self.groups = [list(group) for group in groups]
         # Field f's component c at a rank's owned vertex i (of n) has the local index
         # n * _group_start[f] + i * _group_width[f] + _place[f] + c.
         self._group_start, self._group_width, self._place = {}, {}, {}
+        self._group_spans = []  # per group: (start, width), in unknowns per vertex
         start = 0
         for group in groups:
             width = sum(block_sizes[f] for f in group)
@@ -155,6 +152,7 @@ class VertexInterleaving:
             for f in group:
                 self._group_start[f], self._group_width[f], self._place[f] = start, width, place
                 place += block_sizes[f]
+            self._group_spans.append((start, width))
             start += width
         self.n_owned = n_owned
         comm = A.getComm().tompi4py()
@@ -204,6 +202,28 @@ class VertexInterleaving:
         return row_starts + self._local_index(vertices - starts, field,
                                               self._rank_vertex_counts[rank])
 
+    def group_positions(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Of global interleaved rows (of any rank): the group each is in, and its index
+        in the group's own numbering (the group's rows of rank 0, then rank 1, ...: the
+        numbering of a matrix of the group's rows alone)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        vertex_starts = self._rank_vertex_starts
+        row_starts = sum(self.block_sizes) * vertex_starts
+        rank = np.searchsorted(row_starts, rows, side="right") - 1
+        local, counts = rows - row_starts[rank], self._rank_vertex_counts[rank]
+        group, index = np.full(rows.shape, -1), np.zeros(rows.shape, dtype=np.int64)
+        for g, (start, width) in enumerate(self._group_spans):
+            inside = (local >= counts * start) & (local < counts * (start + width))
+            group[inside] = g
+            index[inside] = (width * vertex_starts[rank[inside]]
+                             + local[inside] - counts[inside] * start)
+        return group, index
+
+    def group_sizes(self, group: int) -> tuple[int, int]:
+        """A group's (local, global) number of rows."""
+        width = self._group_spans[group][1]
+        return width * self.n_owned, width * int(self._rank_vertex_counts.sum())
+
     def field_rows(self, fields) -> PETSc.IS:
         """The owned rows of the interleaved matrix that hold the given fields' unknowns
         (global indices, sorted; a stride IS where they are contiguous)."""
@@ -216,6 +236,10 @@ class VertexInterleaving:
         if comm.tompi4py().allreduce(contiguous, op=MPI.LAND):  # IS creation is collective
             return PETSc.IS().createStride(len(local), start + int(local[0]), 1, comm=comm)
         return PETSc.IS().createGeneral((start + local).astype(PETSc.IntType), comm=comm)
+
+    def group_rows(self) -> tuple[PETSc.IS, ...]:
+        """Each group's owned rows (field_rows of its fields)."""
+        return tuple(self.field_rows(group) for group in self.groups)
 
     def use_matrix(self, matrix: PETSc.Mat) -> None:
         """Take another matrix of the same interleaved layout as the one to solve with
@@ -270,13 +294,18 @@ class MonolithicSolver:
     def __init__(self, A: PETSc.Mat, method: str = "lagged-lu", rtol: float = 1e-10,
                  refactor_iterations: int = 4, petsc_options: dict | None = None,
                  prefix: str | None = None, step_cost=None,
-                 splits: tuple[PETSc.IS, PETSc.IS] | None = None, scalars_per_vertex: int = 1):
+                 splits: tuple[PETSc.IS, PETSc.IS] | None = None, scalars_per_vertex: int = 1,
+                 split_rows: SplitRows | None = None):
         """splits (fieldsplit only): the rows of the tangential velocity and of the
-        scalar fields, the latter `scalars_per_vertex` consecutive rows per vertex."""
+        scalar fields, the latter `scalars_per_vertex` consecutive rows per vertex;
+        split_rows: their blocks kept current by the assembly (else extracted from A
+        at every set-up)."""
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
-        self._scalar_rows = self._scalar_block = None  # fieldsplit's
+        self.split_rows = self._scalar_block = None  # fieldsplit's
+        self._owns_split_rows = False
+        self.sub_ksps: tuple[PETSc.KSP, ...] = ()  # fieldsplit's: v*'s, the scalar fields'
         self.total = SolveStats()
         ksp = PETSc.KSP().create(A.getComm())
         ksp.setOptionsPrefix(prefix)
@@ -297,21 +326,24 @@ class MonolithicSolver:
                 raise ValueError("fieldsplit needs the rows of the tangential velocity and "
                                  "of at least one scalar field")
             _set_gmres(ksp, rtol, FRESH_SPLIT_ITERATIONS)
-            pc.setType("fieldsplit")
-            # The scalar block is a matrix of ours: PCFIELDSPLIT takes a matrix composed
-            # on a split's IS as that split's operator and does not extract it again, so
-            # it is copied out of A only when its LU is refreshed (1 step in 10-20 in a
-            # transient), not every step (at 13k vertices 2 ms a step on one rank, 3 on two).
-            self._scalar_rows = splits[1]
-            self._scalar_block = A.createSubMatrix(splits[1], splits[1])
-            splits[1].compose("pmat", self._scalar_block)
-            pc.setFieldSplitIS(("v", splits[0]), ("scalars", splits[1]))
+            if split_rows is None:
+                split_rows, self._owns_split_rows = SplitRows.extract(A, splits), True
+            self.split_rows = split_rows
+            # The scalar block is copied out only when its LU is refreshed (1 step in
+            # 10-20 in a transient), not every step (at 13k vertices 2 ms a step on one
+            # rank, 3 on two).
+            self._scalar_block = split_rows.scalar_block()
+            self.sub_ksps = tuple(
+                self._sub_ksp(A.getComm(), f"{prefix}fieldsplit_{name}_", operator)
+                for name, operator in (("v", split_rows.v_block), ("scalars", self._scalar_block)))
+            pc.setType("python")
+            pc.setPythonContext(BlockSweep(split_rows, *self.sub_ksps))
         options = PETSc.Options()
         defaults = {}
         if method == "fieldsplit":
             serial = A.getComm().getSize() == 1
             block_lu_prefix = "fieldsplit_scalars_" if serial else "fieldsplit_scalars_sub_"
-            defaults = {**SPLIT_OPTIONS, **(SERIAL_SPLIT_OPTIONS if serial else PARALLEL_SPLIT_OPTIONS),
+            defaults = {**(SERIAL_SPLIT_OPTIONS if serial else PARALLEL_SPLIT_OPTIONS),
                         f"{block_lu_prefix}pc_vertex_block_size": scalars_per_vertex}
         # Kept until the first solve has read them (sub-solvers and MUMPS read theirs at
         # their first set-up), then deleted: PETSc's options database holds 512.
@@ -319,13 +351,15 @@ class MonolithicSolver:
         for key, value in {**defaults, **(petsc_options or {})}.items():
             options[f"{prefix}{key}"] = value
         ksp.setFromOptions()
+        for sub_ksp in self.sub_ksps:
+            sub_ksp.setFromOptions()
         self.ksp = ksp
         self._fresh_ksp = None
         # The PC whose factorisation lags (lagged-lu: the whole system's LU; fieldsplit:
         # the scalar block's) and the iteration limit of a lagged attempt.
         self._lagged_pc, self._attempt_limit = pc, refactor_iterations
         if method == "fieldsplit":
-            self._lagged_pc = pc.getFieldSplitSubKSP()[1].getPC()
+            self._lagged_pc = self.sub_ksps[1].getPC()
             self._attempt_limit = LAGGED_SPLIT_ITERATIONS
         if method == "lagged-lu":
             # Steps with a fresh factorisation solve exactly with it: a preonly KSP on
@@ -349,11 +383,24 @@ class MonolithicSolver:
         if self._comm.size == 1:
             _live_solvers.add(self)
 
+    @staticmethod
+    def _sub_ksp(comm, prefix: str, operator: PETSc.Mat) -> PETSc.KSP:
+        """A preonly KSP on operator under prefix (its PC from the options there)."""
+        ksp = PETSc.KSP().create(comm)
+        ksp.setOptionsPrefix(prefix)
+        ksp.setType("preonly")
+        ksp.setOperators(operator)
+        return ksp
+
     def destroy(self) -> None:
         """Release the PETSc objects (also done at exit)."""
-        for obj in (self._lagged_pc, self._fresh_ksp, self.ksp, self._scalar_block):
+        for obj in (self._lagged_pc, self._fresh_ksp, self.ksp, *self.sub_ksps,
+                    self._scalar_block):
             if obj is not None:
                 obj.destroy()
+        if self._owns_split_rows:
+            self.split_rows.destroy()
+        self.sub_ksps, self._owns_split_rows = (), False
         _live_solvers.discard(self)
 
     def _close_step(self) -> None:
@@ -387,7 +434,7 @@ class MonolithicSolver:
         or a fresh one; an attempt (lagging on a new matrix) has the lower limit."""
         if self.method == "fieldsplit":
             if not lagging:
-                self.A.createSubMatrix(self._scalar_rows, self._scalar_rows, self._scalar_block)
+                self.split_rows.scalar_block(self._scalar_block)
             self.ksp.setTolerances(
                 max_it=self._attempt_limit if attempt else FRESH_SPLIT_ITERATIONS)
             return self._solve_once(b, x)

@@ -324,8 +324,8 @@ class Simulation:
         self.cell_assembler = None
         if self.cell_assembly:
             try:
-                self.cell_assembler = InterleavedCellAssembler(self.a, self.field_spaces,
-                                                               self.interleaving, self.L)
+                self.cell_assembler = InterleavedCellAssembler(
+                    self.a, self.field_spaces, self.interleaving, self.L, split=split)
             except FastAssemblyUnsupported as reason:  # e.g. a form edited to need it
                 logging.getLogger(__name__).warning(
                     "%s: the system is assembled by dolfinx's block assembly instead "
@@ -334,12 +334,16 @@ class Simulation:
                 self.interleaving.use_matrix(self.cell_assembler.matrix)
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
-        splits = None
+        splits = split_rows = None
         if split:
-            splits = tuple(self.interleaving.field_rows(group) for group in split_fields)
+            splits = self.interleaving.group_rows()
+            if self.cell_assembler is not None:
+                split_rows = self.cell_assembler.split_rows
+                splits = split_rows.groups
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
-                                       splits=splits, scalars_per_vertex=len(split_fields[1]))
+                                       splits=splits, scalars_per_vertex=len(split_fields[1]),
+                                       split_rows=split_rows)
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}

@@ -155,7 +155,7 @@ solver = MonolithicSolver(A, "fieldsplit", splits=splits)
 b, x = A.createVecs()
 b.set(1.0)
 solver.solve(b, x)
-assert solver.ksp.getPC().getFieldSplitSubKSP()[1].getPC().getType() == "python"
+assert solver.sub_ksps[1].getPC().getType() == "python"
 print("solved")
 """
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,

@@ -48,6 +48,19 @@ def test_fast_assembly_matches_the_block_assembly(name):
     ra, rb = fast.interleaving.rhs.array, blocks.interleaving.rhs.array
     assert np.abs(rb).max() > 0
     assert np.abs(ra - rb).max() <= 1e-13 * np.abs(rb).max()
+    # fieldsplit's blocks (solver/block_sweep.py), where the scene's solver is fieldsplit:
+    # views of the matrix's arrays and a gather, against the blocks of dolfinx's matrix.
+    split = fast.cell_assembler.split_rows
+    if split is not None:
+        v_columns = split.groups[0].duplicate()
+        reference = blocks.interleaving.matrix
+        for block, rows, columns in ((split.row_blocks[0], split.groups[0], None),
+                                     (split.row_blocks[1], split.groups[1], None),
+                                     (split.v_block, split.groups[0], v_columns)):
+            (ia, ja, va) = block.getValuesCSR()
+            (ib, jb, vb) = reference.createSubMatrix(rows, columns).getValuesCSR()
+            assert np.array_equal(ia, ib) and np.array_equal(ja, jb)
+            assert np.abs(va - vb).max() <= 1e-13 * np.abs(vb).max()
     for a, b in ((fast.V, blocks.V), (fast.v, blocks.v), (fast.p, blocks.p)):
         scale = max(np.abs(b.x.array).max(), 1e-300)
         assert np.abs(a.x.array - b.x.array).max() <= 1e-11 * scale
@@ -65,11 +78,17 @@ def test_parallel_fast_assembly_matches_the_block_assembly():
                                               *scenes], timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("{")]
-    for scene, comparison in json.loads(lines[-1]).items():
+    comparisons = json.loads(lines[-1])
+    assert len(comparisons) == 2 * len(scenes)
+    # The fieldsplit scenes' blocks (killing's and the perturbed sphere's default) and
+    # lagged-lu's whole matrix.
+    assert {comparison["split"] for comparison in comparisons.values()} == {True, False}
+    for scene, comparison in comparisons.items():
         print(scene, comparison)
         assert comparison["fast_path"], scene
-        assert comparison["nonzeros"][0] == comparison["nonzeros"][1] > 0, scene
-        assert comparison["difference"] <= 1e-13, scene
+        for (fast, blocks), difference in zip(comparison["nonzeros"], comparison["differences"]):
+            assert fast == blocks > 0, scene
+            assert difference <= 1e-13, scene
         assert comparison["rhs_difference"] <= 1e-13, scene
 
 
@@ -112,7 +131,7 @@ def test_forms_the_fast_assembly_cannot_take_fall_back_to_the_block_assembly(mon
     with pytest.raises(FastAssemblyUnsupported, match="P1 coefficients"):
         InterleavedCellAssembler(forms, fast.field_spaces, fast.interleaving)
 
-    def refuse(*args):
+    def refuse(*args, **keywords):
         raise FastAssemblyUnsupported("refused for the test")
 
     monkeypatch.setattr(simulation_module, "InterleavedCellAssembler", refuse)

@@ -221,7 +221,7 @@ def test_solvers_read_their_options_and_leave_none_behind():
         b = A.createVecLeft()
         b.set(1.0)
         solver.solve(b, A.createVecRight())
-    velocity, scalars = solver.ksp.getPC().getFieldSplitSubKSP()
+    velocity, scalars = solver.sub_ksps
     assert velocity.getPC().getType() == "sor"  # the override
     assert scalars.getPC().getType() == "python"
     assert isinstance(scalars.getPC().getPythonContext(), VertexBlockLU)

@@ -19,6 +19,14 @@ coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
   PETSc's COO assembly (MatSetValuesCOO: the exchange of ghost rows planned once by
   MatSetPreallocationCOO; solver/petsc_capi.py, as petsc4py 3.18 does not wrap them).
 
+- fieldsplit's blocks (solver/block_sweep.py: each group's row block and v*'s diagonal
+  block), which PCFIELDSPLIT extracted from the matrix every step (13.5 ms a step on 2
+  ranks at 13k vertices): serially the row blocks share the CSR arrays' memory and
+  v*'s block is a gather of the values (1.3 ms); in parallel the row blocks are
+  COO-assembled in place of the whole matrix (their values are consecutive slices of
+  the value array), v*'s block from a gather too, and the system matrix is the row
+  blocks stacked.
+
 The right-hand side's linear forms go through the same C++ loop (a cell vector is an
 element tensor with one row), into a value array of the rank's distinct rows: owned
 rows are copied into the interleaved vector, ghost rows added to their owners' by

@@ -4,7 +4,8 @@ Methods (scene [solver] method):
     direct     MUMPS LU of every step's matrix (the reference).
     fieldsplit (the default where there is a tangential velocity) GMRES on the current
                matrix, right-preconditioned by a symmetric block Gauss-Seidel sweep
-               (v*, scalars, v*) over two groups of each vertex's unknowns: the
+               (v*, scalars, v*; solver/block_sweep.py, its blocks kept current by
+               the fast assembly) over two groups of each vertex's unknowns: the
                tangential velocity v* (ILU(1), rebuilt every step; on several ranks on
                overlapping blocks, one per rank) and the scalar fields V, p, H (an
                LU, lagged like lagged-lu's below: refreshed when a lagged step
@@ -126,11 +127,13 @@ class VertexInterleaving:
 
     groups: lists of field indices (block order); each rank's rows hold the first
     group's unknowns vertex by vertex, then the next group's (default: one group of all
-    fields). fieldsplit groups v* apart from the scalar fields: each split is then a
-    contiguous range of a rank's rows, which PETSc extracts as a submatrix 2.6x faster
-    than the same rows spread through every vertex (at the paper's resolution, one
-    core: its four submatrices 4.3 against 11.6 ms a step; at 13k vertices 8.8 against
-    22.8 ms on one rank, 15.5 against 18.6 ms on two).
+    fields). fieldsplit groups v* apart from the scalar fields: each group is then a
+    contiguous range of a rank's rows, so that serially its row block is a slice of the
+    CSR arrays (solver/cell_assembly.py), and a block that is extracted (the scalar
+    block at its LU's refreshes; every block without the fast assembly) comes out 2.6x
+    faster than the same rows spread through every vertex (at the paper's resolution,
+    one core: four submatrices 4.3 against 11.6 ms; at 13k vertices 8.8 against 22.8 ms
+    on one rank, 15.5 against 18.6 ms on two).
     """
 
     def __init__(self, A: PETSc.Mat, block_sizes: list[int], n_owned: int,

@@ -91,7 +91,8 @@ def _nodal_coefficients(form: fem.FormMetaClass, cell_dofs: np.ndarray) -> list:
 
 class InterleavedCellAssembler:
     """Assembles a block matrix of forms into the interleaved matrix (`matrix`: in
-    serial the interleaving's own, in parallel a COO-assembled one of the same layout).
+    serial the interleaving's own, in parallel a COO-assembled one of the same layout,
+    or with `split` the stack of the COO-assembled row blocks).
 
     forms[i][j] (or None) couples field j's trial space to field i's test space;
     vector_forms[i] (or None) is field i's right-hand side (assemble_vector);

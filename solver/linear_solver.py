@@ -376,6 +376,10 @@ class MonolithicSolver:
         self._factored = False
         self._direct_steps_left = 0   # lagged methods: steps to factorise before lagging again
         self._backoff = 1
+        #: Lagged methods: factorise afresh at every step (a new matrix), not by the cost
+        #: rule. For benchmarks of the preconditioner itself (bench/iterations.py): the
+        #: iterations then do not depend on measured times.
+        self.refresh_every_step = False
         # Lagged methods: cost and steps since the last fresh factorisation (included). The
         # cost of a solve is its wall time unless `step_cost(fresh, iterations, seconds)`
         # models it (deterministic tests of the policy).
@@ -463,7 +467,8 @@ class MonolithicSolver:
         if self.method in ("lagged-lu", "fieldsplit"):
             if not same_matrix:
                 self._close_step()
-            lagging = self._factored and (same_matrix or self._direct_steps_left == 0)
+            lagging = self._factored and (same_matrix or (self._direct_steps_left == 0
+                                                          and not self.refresh_every_step))
             pc.setReusePreconditioner(lagging)
             if not lagging:
                 stats.factorizations += 1

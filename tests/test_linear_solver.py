@@ -141,6 +141,27 @@ def test_fieldsplit_lags_the_scalar_lu_while_the_matrix_changes_slowly():
         assert np.linalg.norm(a - b) <= 1e-10 * np.linalg.norm(b)
 
 
+def test_refresh_every_step_factorises_each_new_matrix_once():
+    """The benchmarks' setting (bench/iterations.py): a fresh scalar LU for every new
+    matrix, none for a second right-hand side of the same step, where the cost rule
+    would lag the slowly changing matrix."""
+    n = 40
+    A = two_field_matrix(n, 0.3)
+    splits = tuple(PETSc.IS().createGeneral(np.arange(slot, n, 2, dtype=PETSc.IntType),
+                                            comm=PETSc.COMM_SELF) for slot in (0, 1))
+    solver = MonolithicSolver(A, "fieldsplit", rtol=1e-12, splits=splits)
+    solver.refresh_every_step = True
+    b = A.createVecLeft()
+    b.set(1.0)
+    factorizations = []
+    for k in range(4):
+        two_field_matrix(n, 0.3 + 1e-4 * k).copy(
+            A, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        factorizations.append(solver.solve(b, A.createVecRight()).factorizations)
+        factorizations.append(solver.solve(b, A.createVecRight(), same_matrix=True).factorizations)
+    assert factorizations == [1, 0] * 4
+
+
 def test_fieldsplit_solves_a_failed_attempt_again_with_a_fresh_scalar_lu():
     """A radian a step: the lagged scalar LU needs about LAGGED_SPLIT_ITERATIONS, and at
     some steps more; those steps are solved again after a fresh factorisation (their

@@ -11,9 +11,9 @@ ordering of the vertices reads its 4.0M entries in 2.1 ms (about 15 GB/s). Its
 factorisation is slower than MUMPS's (246 ms against 88: no dense supernodes), a cost
 paid only at refreshes (measurements in docs/performance.md).
 
-METIS_NodeND (libmetis, a dependency of PETSc's SuiteSparse and of gmsh) is called
-through cffi on the vertex graph; the matrix is permuted once into that order, so that
-PETSc factorises it with its natural-ordering BAIJ kernels and no permutation. PETSc's
+METIS's nested dissection (solver/metis.py) orders the vertex graph; the matrix is
+permuted once into that order, so that PETSc factorises it with its natural-ordering
+BAIJ kernels and no permutation. PETSc's
 LU does not pivot; its BAIJ kernels invert each vertex's diagonal block whole, so a
 small single diagonal entry (p's is 0.02 against V-H couplings of 2 at the paper's
 resolution) does not matter, and a singular block raises SolverFailure.
@@ -21,50 +21,12 @@ resolution) does not matter, and a singular block raises SolverFailure.
 
 from __future__ import annotations
 
-import functools
-
-import cffi
 import numpy as np
 from petsc4py import PETSc
 
 from fluidsurf.solver.errors import SolverFailure
+from fluidsurf.solver.metis import nested_dissection
 from fluidsurf.solver.petsc_capi import failed_reason
-
-_ffi = cffi.FFI()
-_ffi.cdef("""
-    int METIS_SetDefaultOptions(int32_t *options);
-    int METIS_NodeND(int32_t *nvtxs, int32_t *xadj, int32_t *adjncy, int32_t *vwgt,
-                     int32_t *options, int32_t *perm, int32_t *iperm);
-""")
-_METIS_OK = 1
-_METIS_NOPTIONS = 40
-
-
-@functools.lru_cache(maxsize=None)
-def _libmetis():
-    return _ffi.dlopen("libmetis.so.5")
-
-
-def _int32(array: np.ndarray):
-    return _ffi.from_buffer("int32_t[]", array)
-
-
-def nested_dissection(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """METIS's fill-reducing order of a graph given as CSR adjacency (symmetric, no self
-    loops): order[k] is the vertex placed k-th."""
-    n = len(indptr) - 1
-    xadj, adjncy = np.ascontiguousarray(indptr, np.int32), np.ascontiguousarray(indices, np.int32)
-    options = np.zeros(_METIS_NOPTIONS, np.int32)
-    lib = _libmetis()
-    lib.METIS_SetDefaultOptions(_int32(options))
-    order, position = np.zeros(n, np.int32), np.zeros(n, np.int32)
-    code = lib.METIS_NodeND(_int32(np.array([n], np.int32)), _int32(xadj), _int32(adjncy),
-                            _ffi.NULL, _int32(options), _int32(order), _int32(position))
-    # idx_t is 32-bit in Debian's METIS; a different width would garble the output, which
-    # the permutation check catches.
-    if code != _METIS_OK or not np.array_equal(np.sort(order), np.arange(n)):
-        raise RuntimeError(f"METIS_NodeND failed (code {code}) on a graph of {n} vertices")
-    return order
 
 
 class VertexBlockLU:

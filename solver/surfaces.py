@@ -27,12 +27,14 @@ import warnings
 
 import numpy as np
 import ufl
+from dolfinx import cpp
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from fluidsurf import geometry
 from fluidsurf.solver import exact
 from fluidsurf.solver.errors import InputError, SurfaceError
+from fluidsurf.solver.metis import partition
 from fluidsurf.solver.vertex_geometry import VertexGeometry
 
 log = logging.getLogger(__name__)
@@ -394,6 +396,40 @@ def surface_domain() -> ufl.Mesh:
     return ufl.Mesh(ufl.VectorElement("Lagrange", ufl.Cell("triangle", geometric_dimension=3), 1))
 
 
+def _partition_cells(comm, parts: int, graph, ghosting: bool):
+    """dolfinx's graph partitioner for `create_cell_partitioner`: each cell's rank, from
+    the dual graph of the cells (global indices). The cells are all on rank 0, where the
+    surface is made, so METIS partitions the whole graph there: the same partition in
+    every run, where dolfinx's default (PT-SCOTCH) draws a different one each time (at
+    3.4k cells on two ranks 1,512 / 1,574, 1,543 / 1,543, 1,544 / 1,542 in three runs),
+    and with it different rounding and GMRES iterations.
+
+    ghosting (dolfinx 0.5's cell partitioner always asks for it): each cell's owner
+    followed by the other ranks of its neighbours, as dolfinx's own partitioners
+    return; dolfinx relies on them to find the vertices the ranks share even without
+    ghost cells (owners alone left 59 vertices of a torus duplicated on two ranks)."""
+    indptr, indices = graph.offsets, graph.array
+    n = graph.num_nodes
+    if len(indices) and indices.max() >= n:
+        raise RuntimeError("the cells to partition are not all on one rank")
+    owner = partition(indptr, indices, parts)
+    if not ghosting:
+        return cpp.graph.AdjacencyList_int32(owner)
+    cell = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    other = owner[indices] != owner[cell]
+    # Each cell's distinct other ranks (sorted), after its owner.
+    ghosts = np.unique(cell[other] * parts + owner[indices][other])
+    ghost_cell, ghost_rank = np.divmod(ghosts, parts)
+    counts = 1 + np.bincount(ghost_cell, minlength=n)
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    destinations = np.empty(offsets[-1], dtype=np.int32)
+    destinations[offsets[:-1]] = owner
+    ghost_place = offsets[ghost_cell] + 1 + (np.arange(len(ghost_cell))
+                                             - np.searchsorted(ghost_cell, ghost_cell))
+    destinations[ghost_place] = ghost_rank
+    return cpp.graph.AdjacencyList_int32(destinations, offsets)
+
+
 def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surface:
     """Build the spec's surface on rank 0 and distribute it as a dolfinx mesh.
 
@@ -414,7 +450,8 @@ def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surfac
         cells, x = raw.cells.astype(np.int64), raw.x
     else:
         cells, x = np.empty((0, 3), dtype=np.int64), np.empty((0, 3), dtype=np.float64)
-    mesh = dmesh.create_mesh(comm, cells, x, surface_domain(), ghost_mode=dmesh.GhostMode.none)
+    mesh = dmesh.create_mesh(comm, cells, x, surface_domain(), ghost_mode=dmesh.GhostMode.none,
+                             partitioner=cpp.mesh.create_cell_partitioner(_partition_cells))
     vertex_geometry = VertexGeometry(mesh)
 
     source = spec.normal_source

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fluidsurf.solver.block_lu import VertexBlockLU, nested_dissection
+from fluidsurf.solver.block_lu import VertexBlockLU
 from fluidsurf.solver.linear_solver import SolverFailure
+from fluidsurf.solver.metis import nested_dissection
 
 
 def grid_graph(n: int):

@@ -70,7 +70,7 @@ def partition(indptr: np.ndarray, indices: np.ndarray, parts: int,
               imbalance: float = 0.002) -> np.ndarray:
     """METIS's k-way partition of a graph given as CSR adjacency (symmetric, no self
     loops) into `parts` parts of equal size to within `imbalance` (METIS's default,
-    0.03, left the two ranks of a 3.4k-vertex sphere 3.6 % apart): part[i] is vertex
+    0.03, left the two ranks of a 3,086-cell sphere 3.6 % apart): part[i] is vertex
     i's part, the same for the same graph in every run (METIS's random choices follow
     its fixed default seed)."""
     n, xadj, adjncy = _graph(indptr, indices)

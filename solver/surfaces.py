@@ -401,7 +401,7 @@ def _partition_cells(comm, parts: int, graph, ghosting: bool):
     the dual graph of the cells (global indices). The cells are all on rank 0, where the
     surface is made, so METIS partitions the whole graph there: the same partition in
     every run, where dolfinx's default (PT-SCOTCH) draws a different one each time (at
-    3.4k cells on two ranks 1,512 / 1,574, 1,543 / 1,543, 1,544 / 1,542 in three runs),
+    3,086 cells on two ranks 1,512 / 1,574, 1,543 / 1,543, 1,544 / 1,542 in three runs),
     and with it different rounding and GMRES iterations.
 
     ghosting (dolfinx 0.5's cell partitioner always asks for it): each cell's owner

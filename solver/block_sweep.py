@@ -41,7 +41,7 @@ class SplitRows:
     """
 
     def __init__(self, groups: tuple[PETSc.IS, PETSc.IS], row_blocks: tuple[PETSc.Mat, PETSc.Mat],
-                 v_block: PETSc.Mat, matrix: PETSc.Mat | None = None, live: bool = True):
+                 v_block: PETSc.Mat | None, matrix: PETSc.Mat | None = None, live: bool = True):
         self.groups = groups
         self.row_blocks = row_blocks
         self.v_block = v_block
@@ -58,10 +58,9 @@ class SplitRows:
     @classmethod
     def extract(cls, A: PETSc.Mat, groups: tuple[PETSc.IS, PETSc.IS]) -> "SplitRows":
         """The blocks taken out of the assembled matrix A (again at each `refresh`)."""
-        columns = groups[0].duplicate()
         split = cls(groups, tuple(A.createSubMatrix(group, None) for group in groups),
-                    A.createSubMatrix(groups[0], columns), matrix=A, live=False)
-        columns.destroy()
+                    None, matrix=A, live=False)
+        split.v_block = A.createSubMatrix(groups[0], split._columns[0])
         return split
 
     def refresh(self) -> None:

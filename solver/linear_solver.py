@@ -301,8 +301,8 @@ class MonolithicSolver:
                  split_rows: SplitRows | None = None):
         """splits (fieldsplit only): the rows of the tangential velocity and of the
         scalar fields, the latter `scalars_per_vertex` consecutive rows per vertex;
-        split_rows: their blocks kept current by the assembly (else extracted from A
-        at every set-up)."""
+        split_rows: their blocks kept current by the assembly (its groups are then the
+        splits; without it the blocks are extracted from A at every set-up)."""
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
         self.A = A
         self.method = method
@@ -325,6 +325,8 @@ class MonolithicSolver:
             pc.setType("lu")
             pc.setFactorSolverType("mumps")
         elif method == "fieldsplit":
+            if split_rows is not None:
+                splits = split_rows.groups
             if splits is None or min(split.getSize() for split in splits) == 0:
                 raise ValueError("fieldsplit needs the rows of the tangential velocity and "
                                  "of at least one scalar field")

@@ -335,11 +335,10 @@ class Simulation:
         self._assemble()
         self._volume_c, self._volume_z = self.interleaving.matrix.createVecs()
         splits = split_rows = None
-        if split:
+        if split and self.cell_assembler is not None:
+            split_rows = self.cell_assembler.split_rows
+        elif split:
             splits = self.interleaving.group_rows()
-            if self.cell_assembler is not None:
-                split_rows = self.cell_assembler.split_rows
-                splits = split_rows.groups
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
                                        splits=splits, scalars_per_vertex=len(split_fields[1]),

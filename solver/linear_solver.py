@@ -403,6 +403,13 @@ class MonolithicSolver:
 
     def destroy(self) -> None:
         """Release the PETSc objects (also done at exit)."""
+        # A caller may still hold one of the python PCs (ksp.getPC()), which then
+        # outlives this destroy and, at exit, PetscFinalize: its Python implementation
+        # would be called in a finalised interpreter (a segfault). Dropping it now
+        # (PCSetType destroys the old type) leaves such a PC harmless.
+        for ksp in (self.ksp, *self.sub_ksps):
+            if ksp is not None and ksp.getPC().getType() == PETSc.PC.Type.PYTHON:
+                ksp.getPC().setType(PETSc.PC.Type.NONE)
         for obj in (self._lagged_pc, self._fresh_ksp, self.ksp, *self.sub_ksps,
                     self._scalar_block):
             if obj is not None:

@@ -133,9 +133,10 @@ def test_unknowns_not_in_vertex_groups_are_refused():
 
 
 def test_a_solver_alive_at_exit_does_not_crash_the_interpreter():
-    """A one-rank fieldsplit solver (its scalar PC a python PC) held until the process
-    exits: PetscFinalize would destroy it after Python has finalised (a segfault, exit
-    code 59, before solvers were destroyed at exit)."""
+    """A one-rank fieldsplit solver (its PCs python PCs) held until the process exits,
+    and its PCs held by the script too: PetscFinalize would destroy them after Python
+    has finalised (a segfault, exit code 59, before solvers were destroyed at exit and
+    their python PCs dropped)."""
     import subprocess
     import sys
 
@@ -157,6 +158,8 @@ b, x = A.createVecs()
 b.set(1.0)
 solver.solve(b, x)
 assert solver.sub_ksps[1].getPC().getType() == "python"
+# References to the python PCs held past the solver's destroy at exit.
+held_pcs = (solver.ksp.getPC(), solver.sub_ksps[1].getPC())
 print("solved")
 """
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,

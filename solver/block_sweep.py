@@ -24,15 +24,18 @@ which is PCFIELDSPLIT's symmetric_multiplicative composition of the two splits
 
 from __future__ import annotations
 
+import numpy as np
 from petsc4py import PETSc
 
 from fluidsurf.solver.errors import SolverFailure
+from fluidsurf.solver.petsc_capi import local_value_arrays
 
 
 class SplitRows:
     """The system's rows in two groups, v* and the scalar fields: each group's rows with
     every column as a matrix (`row_blocks`: a group's rows numbered on their own, its
-    columns the system's) and v*'s diagonal block (`v_block`).
+    columns the system's) and v*'s diagonal block (`v_block`: of 3 x 3 vertex blocks,
+    VertexBlockCopy, where the solver's v* rows come three to a vertex).
 
     groups: each group's rows, a sorted IS of the system's global numbering.
     Either extracted from an assembled matrix (`extract`; `refresh` extracts again), or
@@ -56,11 +59,20 @@ class SplitRows:
                                                           comm=row_blocks[1].getComm())
 
     @classmethod
-    def extract(cls, A: PETSc.Mat, groups: tuple[PETSc.IS, PETSc.IS]) -> "SplitRows":
-        """The blocks taken out of the assembled matrix A (again at each `refresh`)."""
+    def extract(cls, A: PETSc.Mat, groups: tuple[PETSc.IS, PETSc.IS],
+                v_block_size: int = 1) -> "SplitRows":
+        """The blocks taken out of the assembled matrix A (again at each `refresh`);
+        v*'s block copied into vertex blocks (VertexBlockCopy) if v_block_size > 1 (its
+        rows are then that many consecutive rows per vertex)."""
         split = cls(groups, tuple(A.createSubMatrix(group, None) for group in groups),
                     None, matrix=A, live=False)
-        split.v_block = A.createSubMatrix(groups[0], split._columns[0])
+        split._v_extracted = A.createSubMatrix(groups[0], split._columns[0])
+        split._v_copy = None
+        split.v_block = split._v_extracted
+        if v_block_size > 1:
+            split._v_copy = VertexBlockCopy(split._v_extracted,
+                                            split._v_extracted.getSizes()[0], v_block_size)
+            split.v_block = split._v_copy.matrix
         return split
 
     def refresh(self) -> None:
@@ -69,7 +81,9 @@ class SplitRows:
             return
         for group, block in zip(self.groups, self.row_blocks):
             self._matrix.createSubMatrix(group, None, block)
-        self._matrix.createSubMatrix(self.groups[0], self._columns[0], self.v_block)
+        self._matrix.createSubMatrix(self.groups[0], self._columns[0], self._v_extracted)
+        if self._v_copy is not None:
+            self._v_copy.update()
 
     def scalar_block(self, reuse: PETSc.Mat | None = None) -> PETSc.Mat:
         """The scalar fields' diagonal block (into `reuse` if given: same pattern), taken
@@ -83,8 +97,97 @@ class SplitRows:
         for obj in (*self._columns, self._scalar_block_rows):
             obj.destroy()
         if not self._live:  # extracted: ours (live blocks belong to their assembler)
-            for obj in (*self.row_blocks, self.v_block):
+            for obj in {*self.row_blocks, self._v_extracted, self.v_block}:
                 obj.destroy()
+
+
+class VertexBlockCopy:
+    """v*'s diagonal block as a block-CSR (BAIJ) matrix of vertex blocks (`matrix`; 3 x 3
+    for v* in R^3),
+    its values gathered by `update` from an assembled AIJ matrix `source` that holds
+    them: v*'s row block (the fast assembly's: columns of the whole system, `columns`
+    maps them to v*'s numbering) or v*'s block itself (extracted: columns None).
+
+    Block storage, not AIJ: at 13k vertices its ILU(1) gives the same iterations, while
+    the two v* solves of a sweep take 0.43 instead of 0.70 ms serially and 0.21-0.26
+    instead of 0.43-0.46 ms on two ranks, where a set-up (the ILU and PCASM's
+    overlapping block) takes 4.1-5.2 instead of 9.4-10.9 ms.
+
+    Where each block entry's value lies in the source's arrays is found once, by writing
+    each source entry's number into them and inserting the numbers into the new matrix:
+    no storage order or column map of PETSc's is assumed.
+    """
+
+    def __init__(self, source: PETSc.Mat, sizes: tuple[int, int], block_size: int = 3,
+                 columns=None):
+        """sizes: v*'s (local, global) rows, block_size of them per vertex; columns: of
+        the source's global columns, the group each is in (v* is group 0) and its index
+        there, or None (the source's columns are v*'s)."""
+        if sizes[0] % block_size or sizes[1] % block_size:
+            raise ValueError(f"v*'s {sizes[0]} rows are not groups of {block_size} per vertex")
+        comm = source.getComm()
+        self._source = source
+        sources = local_value_arrays(source)
+        saved = [array.copy() for array in sources]
+        first = 1  # numbers from 1: a block entry that stays 0 has no source entry
+        for array in sources:
+            array[:] = np.arange(first, first + len(array))
+            first += len(array)
+        indptr, source_columns, numbers = source.getValuesCSR()
+        for array, values in zip(sources, saved):
+            array[:] = values
+        if columns is None:
+            v_columns, in_v = source_columns, np.ones(len(source_columns), dtype=bool)
+        else:
+            group, index = columns(source_columns)
+            in_v = group == 0
+            v_columns = index
+        local_rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))[in_v]
+        v_columns = v_columns[in_v].astype(PETSc.IntType)
+        numbers = numbers[in_v]
+        v_indptr = np.searchsorted(local_rows, np.arange(len(indptr)))
+        # The rank's first v* row (and column), and the blocks of each block row in the
+        # diagonal part (owned block columns) and in the other.
+        start = (comm.tompi4py().exscan(sizes[0]) or 0) if comm.getSize() > 1 else 0
+        k = block_size
+        vertices, owned_vertices = sizes[1] // k, sizes[0] // k
+        pairs = np.unique(local_rows // k * vertices + v_columns // k)
+        block_rows, block_columns = np.divmod(pairs, vertices)
+        owned = (block_columns >= start // k) & (block_columns < start // k + owned_vertices)
+        nonzeros = tuple(np.bincount(block_rows[part], minlength=owned_vertices)
+                         .astype(PETSc.IntType) for part in (owned, ~owned))
+        self.matrix = PETSc.Mat().createBAIJ((sizes, sizes), k, comm=comm,
+                                             nnz=nonzeros if comm.getSize() > 1 else nonzeros[0])
+        self.matrix.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+        for row in range(len(indptr) - 1):
+            entries = slice(v_indptr[row], v_indptr[row + 1])
+            self.matrix.setValues(start + row, v_columns[entries], numbers[entries])
+        self.matrix.assemble()
+        bounds = np.cumsum([0] + [len(array) for array in sources])
+        # For each of the matrix's value arrays: the source array it draws on, and for
+        # its entries (or the `slots` of them that have a source) their source positions.
+        self._gathers = []
+        for target in local_value_arrays(self.matrix):
+            number = target.astype(np.int64) - 1
+            present = number >= 0
+            part = np.unique(np.searchsorted(bounds, number[present], side="right") - 1)
+            if len(part) > 1:
+                raise RuntimeError("a part of v*'s block draws on two parts of its source")
+            part = int(part[0]) if len(part) else 0
+            slots = None if present.all() else np.flatnonzero(present)
+            target[:] = 0.0
+            self._gathers.append((target, part, slots, number[present] - bounds[part]))
+        self.update()
+
+    def update(self) -> None:
+        """The values gathered from the source (as it is now); the matrix's state raised."""
+        sources = local_value_arrays(self._source)
+        for target, part, slots, positions in self._gathers:
+            if slots is None:
+                np.take(sources[part], positions, out=target)
+            else:
+                target[slots] = sources[part][positions]
+        self.matrix.stateIncrease()
 
 
 class RowBlockOperator:

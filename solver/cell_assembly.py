@@ -41,7 +41,7 @@ from dolfinx import cpp, fem
 from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
-from fluidsurf.solver.block_sweep import SplitRows, stacked_rows
+from fluidsurf.solver.block_sweep import SplitRows, VertexBlockCopy, stacked_rows
 from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values
 
 
@@ -198,18 +198,12 @@ class InterleavedCellAssembler:
                 (last + 1 - first, size),
                 ((indptr[first:last + 2] - begin).astype(PETSc.IntType),
                  indices[begin:end], self.values[begin:end]), comm=PETSc.COMM_SELF))
-        column_group, column_index = interleaving.group_positions(indices)
-        self._v_entries = np.flatnonzero((row_group[entry_rows] == 0) & (column_group == 0))
-        self._v_values = self.values[self._v_entries]
-        v_rows = interleaving.group_sizes(0)[0]
-        v_indptr = np.searchsorted(entry_rows[self._v_entries], np.arange(v_rows + 1))
-        v_block = PETSc.Mat().createAIJWithArrays(
-            (v_rows, v_rows), (v_indptr.astype(PETSc.IntType),
-                               column_index[self._v_entries].astype(PETSc.IntType),
-                               self._v_values), comm=PETSc.COMM_SELF)
-        for block in (*row_blocks, v_block):
+        for block in row_blocks:
             block.assemble()
-        self.split_rows = SplitRows(interleaving.group_rows(), tuple(row_blocks), v_block,
+        self._v_copy = VertexBlockCopy(row_blocks[0], interleaving.group_sizes(0),
+                                       interleaving.block_sizes[interleaving.groups[0][0]],
+                                       interleaving.group_positions)
+        self.split_rows = SplitRows(interleaving.group_rows(), tuple(row_blocks), self._v_copy.matrix,
                                     matrix=self.matrix)
 
     def _split_coo(self, interleaving, rows: np.ndarray, columns: np.ndarray) -> None:
@@ -231,13 +225,12 @@ class InterleavedCellAssembler:
         row_blocks = tuple(coo_matrix(comm, (interleaving.group_sizes(g), columns_of_system),
                                       row_index[part], columns[part])
                            for g, part in enumerate(self._row_slices))
-        column_group, column_index = interleaving.group_positions(columns)
-        self._v_entries = np.flatnonzero((row_group == 0) & (column_group == 0))
-        self._v_values = np.zeros(len(self._v_entries))
-        v_sizes = interleaving.group_sizes(0)
-        v_block = coo_matrix(comm, (v_sizes, v_sizes), row_index[self._v_entries],
-                             column_index[self._v_entries])
-        self.split_rows = SplitRows(interleaving.group_rows(), row_blocks, v_block)
+        for rows_of_group, part in zip(row_blocks, self._row_slices):
+            set_coo_values(rows_of_group, self.values[part])  # assembled, for the v* block
+        self._v_copy = VertexBlockCopy(row_blocks[0], interleaving.group_sizes(0),
+                                       interleaving.block_sizes[interleaving.groups[0][0]],
+                                       interleaving.group_positions)
+        self.split_rows = SplitRows(interleaving.group_rows(), row_blocks, self._v_copy.matrix)
         self.matrix = stacked_rows(self.split_rows)
 
     def assemble(self) -> None:
@@ -249,19 +242,18 @@ class InterleavedCellAssembler:
             [cpp.fem.pack_constants(form) for form in self._forms],
             self._positions, self._x, self._cell_nodes, self._cell_dofs, self.values)
         split = self.split_rows
-        if split is not None:
-            np.take(self.values, self._v_entries, out=self._v_values)
         if self._coo and split is not None:
             for rows, part in zip(split.row_blocks, self._row_slices):
                 set_coo_values(rows, self.values[part])
-            set_coo_values(split.v_block, self._v_values)
         elif self._coo:
             set_coo_values(self.matrix, self.values)
         else:
             self.matrix.assemble()
             if split is not None:  # views of the values: only their state is raised
-                for block in (*split.row_blocks, split.v_block):
+                for block in split.row_blocks:
                     block.stateIncrease()
+        if split is not None:
+            self._v_copy.update()
 
     def assemble_vector(self, rhs: PETSc.Vec) -> None:
         """Every right-hand-side form's cell vectors into rhs (interleaved layout)."""

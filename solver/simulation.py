@@ -342,7 +342,7 @@ class Simulation:
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
                                        splits=splits, scalars_per_vertex=len(split_fields[1]),
-                                       split_rows=split_rows)
+                                       split_rows=split_rows, v_per_vertex=3)
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}

@@ -8,9 +8,10 @@ took 13.5 ms of a 190 ms step (serially 4 ms of 250): the parallel extraction do
 halve, and it was the largest fixed cost of the parallel step (docs/performance.md).
 Here the fast assembly (solver/cell_assembly.py) fills these matrices itself in the
 same cell loop: serially the row blocks are views of the interleaved CSR matrix's own
-arrays and v*'s block a gather of its values; in parallel each group's row block is
-assembled from the cell loop's values (COO), v*'s block likewise, and the system
-matrix is the two row blocks stacked (stacked_rows). For any other matrix (dolfinx's
+arrays; in parallel each group's row block is assembled from the cell loop's values
+(COO), and the system matrix is the two row blocks stacked (stacked_rows). v*'s block
+is kept in 3 x 3 vertex blocks (BAIJ), gathered from v*'s row block (VertexBlockCopy).
+For any other matrix (dolfinx's
 block assembly, tests) SplitRows.extract takes them out of the matrix as PCFIELDSPLIT
 did.
 

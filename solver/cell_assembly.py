@@ -21,11 +21,11 @@ coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
 
 - fieldsplit's blocks (solver/block_sweep.py: each group's row block and v*'s diagonal
   block), which PCFIELDSPLIT extracted from the matrix every step (13.5 ms a step on 2
-  ranks at 13k vertices): serially the row blocks share the CSR arrays' memory and
-  v*'s block is a gather of the values (1.3 ms); in parallel the row blocks are
-  COO-assembled in place of the whole matrix (their values are consecutive slices of
-  the value array), v*'s block from a gather too, and the system matrix is the row
-  blocks stacked.
+  ranks at 13k vertices): serially the row blocks share the CSR arrays' memory; in
+  parallel they are COO-assembled in place of the whole matrix (their values are
+  consecutive slices of the value array), and the system matrix is the row blocks
+  stacked. v*'s block, in 3 x 3 vertex blocks (BAIJ), is gathered from v*'s row block's
+  arrays (VertexBlockCopy).
 
 The right-hand side's linear forms go through the same C++ loop (a cell vector is an
 element tensor with one row), into a value array of the rank's distinct rows: owned
@@ -100,8 +100,8 @@ class InterleavedCellAssembler:
     with (which numbers each vertex's unknowns: VertexInterleaving.global_index).
     split: also keep the blocks of fieldsplit's sweep current (`split_rows`, for the
     interleaving's two groups of rows: solver/block_sweep.py): serially the row blocks
-    are views of the matrix's arrays and v*'s block a gather of its values; in
-    parallel only they are assembled (COO), and `matrix` is their stack.
+    are views of the matrix's arrays; in parallel only they are assembled (COO), and
+    `matrix` is their stack; v*'s block is gathered from its row block (VertexBlockCopy).
     """
 
     def __init__(self, forms: list[list[fem.FormMetaClass | None]],
@@ -180,12 +180,12 @@ class InterleavedCellAssembler:
                                  "nonzero pattern")
             self._positions.append(positions.astype(np.int32))
         if split:
-            self._split_views(interleaving, indptr, indices, entry_rows)
+            self._split_views(interleaving, indptr, indices)
 
-    def _split_views(self, interleaving, indptr, indices, entry_rows) -> None:
+    def _split_views(self, interleaving, indptr, indices) -> None:
         """Serial split_rows: each group's rows are one range of the CSR matrix's rows,
         so its row block is a matrix on slices of the CSR arrays (the values shared:
-        nothing to copy); v*'s block gathers its entries' values each step."""
+        nothing to copy); v*'s block gathers its values from v*'s row block."""
         size = len(indptr) - 1
         row_group, _ = interleaving.group_positions(np.arange(size))
         row_blocks = []
@@ -203,14 +203,14 @@ class InterleavedCellAssembler:
         self._v_copy = VertexBlockCopy(row_blocks[0], interleaving.group_sizes(0),
                                        interleaving.block_sizes[interleaving.groups[0][0]],
                                        interleaving.group_positions)
-        self.split_rows = SplitRows(interleaving.group_rows(), tuple(row_blocks), self._v_copy.matrix,
-                                    matrix=self.matrix)
+        self.split_rows = SplitRows(interleaving.group_rows(), tuple(row_blocks),
+                                    self._v_copy.matrix, matrix=self.matrix)
 
     def _split_coo(self, interleaving, rows: np.ndarray, columns: np.ndarray) -> None:
         """Parallel split_rows: the rank's distinct pairs (rows, columns) regrouped by
         the group of their row, so that each row block's COO values are one slice of
-        `values`; v*'s block gathers its pairs' values; `matrix` is the row blocks'
-        stack (nothing assembles the whole matrix)."""
+        `values`; v*'s block gathers its values from v*'s row block; `matrix` is the
+        row blocks' stack (nothing assembles the whole matrix)."""
         comm = interleaving.matrix.getComm()
         row_group, row_index = interleaving.group_positions(rows)
         order = np.argsort(row_group, kind="stable")  # within a group still sorted

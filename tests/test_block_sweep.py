@@ -83,3 +83,32 @@ def test_a_failed_sub_solve_raises_solver_failure():
     b.set(1.0)
     with pytest.raises(SolverFailure, match="v\\*"):
         solver.solve(b, x)
+
+
+def test_vertex_block_copy_follows_its_source():
+    """v*'s block in 3 x 3 vertex blocks (VertexBlockCopy) from an AIJ source whose
+    pattern is not block-complete: the same matrix (entries missing from the source stay
+    0), again after the source's values change; rows not in vertex groups are refused."""
+    from fluidsurf.solver.block_sweep import VertexBlockCopy
+
+    rng = np.random.default_rng(7)
+    n = 12  # 4 vertices
+    dense = rng.standard_normal((n, n))
+    dense[np.abs(dense) < 0.6] = 0.0  # holes inside blocks too
+    source = PETSc.Mat().createAIJ((n, n), comm=PETSc.COMM_SELF)
+    source.setPreallocationNNZ(n)
+    rows, columns = np.nonzero(dense)
+    for i, j in zip(rows, columns):
+        source.setValue(i, j, dense[i, j])
+    source.assemble()
+    copy = VertexBlockCopy(source, (n, n))
+    assert copy.matrix.getType() == "seqbaij" and copy.matrix.getBlockSize() == 3
+    assert np.array_equal(copy.matrix.convert("dense", PETSc.Mat()).getDenseArray(), dense)
+    changed = np.where(dense != 0.0, rng.standard_normal((n, n)), 0.0)
+    for i, j in zip(rows, columns):  # new values, the same pattern (as at every step)
+        source.setValue(i, j, changed[i, j])
+    source.assemble()
+    copy.update()
+    assert np.array_equal(copy.matrix.convert("dense", PETSc.Mat()).getDenseArray(), changed)
+    with pytest.raises(ValueError, match="12 rows are not groups of 5 per vertex"):
+        VertexBlockCopy(source, (n, n), block_size=5)

@@ -35,8 +35,9 @@ from fluidsurf.solver.petsc_capi import local_value_arrays
 class SplitRows:
     """The system's rows in two groups, v* and the scalar fields: each group's rows with
     every column as a matrix (`row_blocks`: a group's rows numbered on their own, its
-    columns the system's) and v*'s diagonal block (`v_block`: of 3 x 3 vertex blocks,
-    VertexBlockCopy, where the solver's v* rows come three to a vertex).
+    columns the system's), v*'s diagonal block (`v_block`) and, optionally, the scalar
+    rows' v* columns (`sv_block`: the sweep's first residual needs no more), kept in
+    vertex blocks by VertexBlockCopy where the solver's rows come so many to a vertex.
 
     groups: each group's rows, a sorted IS of the system's global numbering.
     Either extracted from an assembled matrix (`extract`; `refresh` extracts again), or
@@ -45,10 +46,12 @@ class SplitRows:
     """
 
     def __init__(self, groups: tuple[PETSc.IS, PETSc.IS], row_blocks: tuple[PETSc.Mat, PETSc.Mat],
-                 v_block: PETSc.Mat | None, matrix: PETSc.Mat | None = None, live: bool = True):
+                 v_block: PETSc.Mat | None, matrix: PETSc.Mat | None = None, live: bool = True,
+                 sv_block: PETSc.Mat | None = None):
         self.groups = groups
         self.row_blocks = row_blocks
         self.v_block = v_block
+        self.sv_block = sv_block
         self._matrix = matrix
         self._live = live
         # PETSc 3.18's MPIAIJ submatrix can go wrong when the row and column IS are one
@@ -61,19 +64,25 @@ class SplitRows:
 
     @classmethod
     def extract(cls, A: PETSc.Mat, groups: tuple[PETSc.IS, PETSc.IS],
-                v_block_size: int = 1) -> "SplitRows":
-        """The blocks taken out of the assembled matrix A (again at each `refresh`);
-        v*'s block copied into vertex blocks (VertexBlockCopy) if v_block_size > 1 (its
-        rows are then that many consecutive rows per vertex)."""
+                per_vertex: tuple[int, int] | None = None) -> "SplitRows":
+        """The blocks taken out of the assembled matrix A (again at each `refresh`).
+        per_vertex: the groups' rows per vertex (each vertex's consecutive), to keep
+        v*'s block and the scalar rows' v* columns in vertex blocks (VertexBlockCopy,
+        as the fast assembly does); None: v*'s block as extracted, no coupling block."""
         split = cls(groups, tuple(A.createSubMatrix(group, None) for group in groups),
                     None, matrix=A, live=False)
-        split._v_extracted = A.createSubMatrix(groups[0], split._columns[0])
-        split._v_copy = None
-        split.v_block = split._v_extracted
-        if v_block_size > 1:
-            split._v_copy = VertexBlockCopy(split._v_extracted,
-                                            split._v_extracted.getSizes()[0], v_block_size)
-            split.v_block = split._v_copy.matrix
+        split._extracted, split._copies = [], []
+        if per_vertex is None:
+            split.v_block = A.createSubMatrix(groups[0], split._columns[0])
+            split._extracted.append((groups[0], split._columns[0], split.v_block))
+            return split
+        v_k, scalars_k = per_vertex
+        for rows, columns, k in ((groups[0], split._columns[0], (v_k, v_k)),
+                                 (groups[1], split._columns[0], (scalars_k, v_k))):
+            block = A.createSubMatrix(rows, columns)
+            split._extracted.append((rows, columns, block))
+            split._copies.append(VertexBlockCopy(block, block.getSizes(), k))
+        split.v_block, split.sv_block = (copy.matrix for copy in split._copies)
         return split
 
     def refresh(self) -> None:
@@ -82,9 +91,10 @@ class SplitRows:
             return
         for group, block in zip(self.groups, self.row_blocks):
             self._matrix.createSubMatrix(group, None, block)
-        self._matrix.createSubMatrix(self.groups[0], self._columns[0], self._v_extracted)
-        if self._v_copy is not None:
-            self._v_copy.update()
+        for rows, columns, block in self._extracted:
+            self._matrix.createSubMatrix(rows, columns, block)
+        for copy in self._copies:
+            copy.update()
 
     def scalar_block(self, reuse: PETSc.Mat | None = None) -> PETSc.Mat:
         """The scalar fields' diagonal block (into `reuse` if given: same pattern), taken
@@ -98,39 +108,44 @@ class SplitRows:
         for obj in (*self._columns, self._scalar_block_rows):
             obj.destroy()
         if not self._live:  # extracted: ours (live blocks belong to their assembler)
-            for obj in {*self.row_blocks, self._v_extracted, self.v_block}:
+            for obj in (*self.row_blocks, *(block for *_, block in self._extracted),
+                        *(copy.matrix for copy in self._copies)):
                 obj.destroy()
 
 
 class VertexBlockCopy:
-    """v*'s diagonal block as a block-CSR (BAIJ) matrix of vertex blocks (`matrix`; 3 x 3
-    for v* in R^3),
-    its values gathered by `update` from an assembled AIJ matrix `source` that holds
-    them: v*'s row block (the fast assembly's: columns of the whole system, `columns`
-    maps them to v*'s numbering) or v*'s block itself (extracted: columns None).
+    """A block of the system matrix in vertex blocks (`matrix`): the rows of an assembled
+    AIJ matrix `source` and its columns of one group, as block-CSR (BAIJ) where a vertex
+    has as many of the rows as of the columns (v*'s diagonal block: 3 x 3; the scalar
+    rows by v* columns with three scalar fields), else AIJ; its values gathered by
+    `update` from the source's arrays. The source is a group's row block (the fast
+    assembly's: columns of the whole system, which `columns` maps to the groups) or the
+    block itself (extracted: columns None).
 
-    Block storage, not AIJ: at 13k vertices its ILU(1) gives the same iterations, while
-    the two v* solves of a sweep take 0.43 instead of 0.70 ms serially and 0.21-0.26
-    instead of 0.43-0.46 ms on two ranks, where a set-up (the ILU and PCASM's
-    overlapping block) takes 4.1-5.2 instead of 9.4-10.9 ms.
+    Block storage, not AIJ, for v*'s block: at 13k vertices its ILU(1) gives the same
+    iterations, while the two v* solves of a sweep take 0.43 instead of 0.70 ms serially
+    and 0.21-0.26 instead of 0.43-0.46 ms on two ranks, where a set-up (the ILU and
+    PCASM's overlapping block) takes 4.1-5.2 instead of 9.4-10.9 ms.
 
-    Where each block entry's value lies in the source's arrays is found once, by writing
-    each source entry's number into them and inserting the numbers into the new matrix:
-    no storage order or column map of PETSc's is assumed.
+    Where each entry's value lies in the source's arrays is found once, by writing each
+    source entry's number into them and inserting the numbers into the new matrix: no
+    storage order or column map of PETSc's is assumed.
     """
 
-    def __init__(self, source: PETSc.Mat, sizes: tuple[int, int], block_size: int = 3,
-                 columns=None):
-        """sizes: v*'s (local, global) rows, block_size of them per vertex; columns: of
-        the source's global columns, the group each is in (v* is group 0) and its index
-        there, or None (the source's columns are v*'s)."""
-        if sizes[0] % block_size or sizes[1] % block_size:
-            raise ValueError(f"v*'s {sizes[0]} rows are not groups of {block_size} per vertex")
+    def __init__(self, source: PETSc.Mat, sizes, per_vertex: tuple[int, int] = (3, 3),
+                 columns=None, column_group: int = 0):
+        """sizes: the block's ((local, global) rows, (local, global) columns), per_vertex
+        of each per vertex (a vertex's consecutive); columns: of the source's global
+        columns, the group each is in and its index there (the block takes
+        column_group's), or None (the source's columns are the block's)."""
+        for (local, total), k, what in zip(sizes, per_vertex, ("rows", "columns")):
+            if local % k or total % k:
+                raise ValueError(f"the block's {local} {what} are not groups of {k} per vertex")
         comm = source.getComm()
         self._source = source
         sources = local_value_arrays(source)
         saved = [array.copy() for array in sources]
-        first = 1  # numbers from 1: a block entry that stays 0 has no source entry
+        first = 1  # numbers from 1: an entry that stays 0 has no source entry
         for array in sources:
             array[:] = np.arange(first, first + len(array))
             first += len(array)
@@ -138,31 +153,38 @@ class VertexBlockCopy:
         for array, values in zip(sources, saved):
             array[:] = values
         if columns is None:
-            v_columns, in_v = source_columns, np.ones(len(source_columns), dtype=bool)
+            block_columns, kept = source_columns, np.ones(len(source_columns), dtype=bool)
         else:
-            group, index = columns(source_columns)
-            in_v = group == 0
-            v_columns = index
-        local_rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))[in_v]
-        v_columns = v_columns[in_v].astype(PETSc.IntType)
-        numbers = numbers[in_v]
-        v_indptr = np.searchsorted(local_rows, np.arange(len(indptr)))
-        # The rank's first v* row (and column), and the blocks of each block row in the
-        # diagonal part (owned block columns) and in the other.
-        start = (comm.tompi4py().exscan(sizes[0]) or 0) if comm.getSize() > 1 else 0
-        k = block_size
-        vertices, owned_vertices = sizes[1] // k, sizes[0] // k
-        pairs = np.unique(local_rows // k * vertices + v_columns // k)
-        block_rows, block_columns = np.divmod(pairs, vertices)
-        owned = (block_columns >= start // k) & (block_columns < start // k + owned_vertices)
-        nonzeros = tuple(np.bincount(block_rows[part], minlength=owned_vertices)
+            group, block_columns = columns(source_columns)
+            kept = group == column_group
+        local_rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))[kept]
+        block_columns = block_columns[kept].astype(PETSc.IntType)
+        numbers = numbers[kept]
+        row_entries = np.searchsorted(local_rows, np.arange(len(indptr)))
+        # The rank's first row and column, and the (vertex) blocks of each block row in
+        # the diagonal part (owned columns) and in the other.
+        if comm.getSize() > 1:
+            row_start, column_start = (comm.tompi4py().exscan(size[0]) or 0 for size in sizes)
+        else:
+            row_start = column_start = 0
+        rows_k, columns_k = per_vertex
+        blocked = rows_k == columns_k
+        if not blocked:
+            rows_k = columns_k = 1  # AIJ: entries, not vertex blocks
+        column_vertices = sizes[1][1] // columns_k
+        pairs = np.unique(local_rows // rows_k * column_vertices + block_columns // columns_k)
+        pair_rows, pair_columns = np.divmod(pairs, column_vertices)
+        owned = ((pair_columns >= column_start // columns_k)
+                 & (pair_columns < (column_start + sizes[1][0]) // columns_k))
+        nonzeros = tuple(np.bincount(pair_rows[part], minlength=sizes[0][0] // rows_k)
                          .astype(PETSc.IntType) for part in (owned, ~owned))
-        self.matrix = PETSc.Mat().createBAIJ((sizes, sizes), k, comm=comm,
-                                             nnz=nonzeros if comm.getSize() > 1 else nonzeros[0])
+        nonzeros = nonzeros if comm.getSize() > 1 else nonzeros[0]
+        self.matrix = (PETSc.Mat().createBAIJ(sizes, rows_k, nnz=nonzeros, comm=comm) if blocked
+                       else PETSc.Mat().createAIJ(sizes, nnz=nonzeros, comm=comm))
         self.matrix.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         for row in range(len(indptr) - 1):
-            entries = slice(v_indptr[row], v_indptr[row + 1])
-            self.matrix.setValues(start + row, v_columns[entries], numbers[entries])
+            entries = slice(row_entries[row], row_entries[row + 1])
+            self.matrix.setValues(row_start + row, block_columns[entries], numbers[entries])
         self.matrix.assemble()
         bounds = np.cumsum([0] + [len(array) for array in sources])
         # For each of the matrix's value arrays: the source array it draws on, and for
@@ -173,7 +195,7 @@ class VertexBlockCopy:
             present = number >= 0
             part = np.unique(np.searchsorted(bounds, number[present], side="right") - 1)
             if len(part) > 1:
-                raise RuntimeError("a part of v*'s block draws on two parts of its source")
+                raise RuntimeError("a part of the block draws on two parts of its source")
             part = int(part[0]) if len(part) else 0
             slots = None if present.all() else np.flatnonzero(present)
             target[:] = 0.0
@@ -254,9 +276,13 @@ class BlockSweep:
         w, z_v, z_s, d_v = self._w, self._z_v, self._z_s, self._d_v
         x_v, x_s = x.getSubVector(v_group), x.getSubVector(scalar_group)
         self._solve(self.v_ksp, x_v, z_v, "v*")
-        w.zeroEntries()
-        _copy_into(z_v, w, v_group)
-        scalar_rows.mult(w, self._t_s)                              # A_sv z_v
+        if self.split.sv_block is not None:
+            self.split.sv_block.mult(z_v, self._t_s)                # A_sv z_v
+            _copy_into(z_v, w, v_group)
+        else:
+            w.zeroEntries()
+            _copy_into(z_v, w, v_group)
+            scalar_rows.mult(w, self._t_s)                          # A_sv z_v
         self._t_s.aypx(-1.0, x_s)
         self._solve(self.scalar_ksp, self._t_s, z_s, "scalar fields'")
         _copy_into(z_s, w, scalar_group)

@@ -200,11 +200,10 @@ class InterleavedCellAssembler:
                  indices[begin:end], self.values[begin:end]), comm=PETSc.COMM_SELF))
         for block in row_blocks:
             block.assemble()
-        self._v_copy = VertexBlockCopy(row_blocks[0], interleaving.group_sizes(0),
-                                       interleaving.block_sizes[interleaving.groups[0][0]],
-                                       interleaving.group_positions)
+        self._copies = _vertex_block_copies(row_blocks, interleaving)
         self.split_rows = SplitRows(interleaving.group_rows(), tuple(row_blocks),
-                                    self._v_copy.matrix, matrix=self.matrix)
+                                    self._copies[0].matrix, matrix=self.matrix,
+                                    sv_block=self._copies[1].matrix)
 
     def _split_coo(self, interleaving, rows: np.ndarray, columns: np.ndarray) -> None:
         """Parallel split_rows: the rank's distinct pairs (rows, columns) regrouped by
@@ -227,10 +226,9 @@ class InterleavedCellAssembler:
                            for g, part in enumerate(self._row_slices))
         for rows_of_group, part in zip(row_blocks, self._row_slices):
             set_coo_values(rows_of_group, self.values[part])  # assembled, for the v* block
-        self._v_copy = VertexBlockCopy(row_blocks[0], interleaving.group_sizes(0),
-                                       interleaving.block_sizes[interleaving.groups[0][0]],
-                                       interleaving.group_positions)
-        self.split_rows = SplitRows(interleaving.group_rows(), row_blocks, self._v_copy.matrix)
+        self._copies = _vertex_block_copies(row_blocks, interleaving)
+        self.split_rows = SplitRows(interleaving.group_rows(), row_blocks,
+                                    self._copies[0].matrix, sv_block=self._copies[1].matrix)
         self.matrix = stacked_rows(self.split_rows)
 
     def assemble(self) -> None:
@@ -253,7 +251,8 @@ class InterleavedCellAssembler:
                 for block in split.row_blocks:
                     block.stateIncrease()
         if split is not None:
-            self._v_copy.update()
+            for copy in self._copies:
+                copy.update()
 
     def assemble_vector(self, rhs: PETSc.Vec) -> None:
         """Every right-hand-side form's cell vectors into rhs (interleaved layout)."""
@@ -270,6 +269,18 @@ class InterleavedCellAssembler:
                           addv=PETSc.InsertMode.ADD_VALUES)
             rhs.assemblyBegin()
             rhs.assemblyEnd()
+
+
+def _vertex_block_copies(row_blocks, interleaving) -> tuple[VertexBlockCopy, VertexBlockCopy]:
+    """v*'s diagonal block and the scalar rows' v* columns, gathered from the groups'
+    row blocks in vertex blocks (solver/block_sweep.py)."""
+    v_per_vertex, scalars_per_vertex = (sum(interleaving.block_sizes[f] for f in group)
+                                        for group in interleaving.groups)
+    v_sizes, scalar_sizes = interleaving.group_sizes(0), interleaving.group_sizes(1)
+    return (VertexBlockCopy(row_blocks[0], (v_sizes, v_sizes), (v_per_vertex, v_per_vertex),
+                            interleaving.group_positions),
+            VertexBlockCopy(row_blocks[1], (scalar_sizes, v_sizes),
+                            (scalars_per_vertex, v_per_vertex), interleaving.group_positions))
 
 
 def _distinct_positions(keys: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:

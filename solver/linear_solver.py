@@ -301,7 +301,8 @@ class MonolithicSolver:
                  split_rows: SplitRows | None = None, v_per_vertex: int = 1):
         """splits (fieldsplit only): the rows of the tangential velocity and of the
         scalar fields, `v_per_vertex` and `scalars_per_vertex` consecutive rows per
-        vertex (v*'s block is then kept in blocks of v_per_vertex: VertexBlockCopy);
+        vertex (with v_per_vertex > 1 v*'s blocks are kept in vertex blocks:
+        SplitRows.extract);
         split_rows: their blocks kept current by the assembly (its groups are then the
         splits; without it the blocks are extracted from A at every set-up)."""
         prefix = prefix or f"fluidsurf{next(_solver_numbers)}_"
@@ -333,8 +334,8 @@ class MonolithicSolver:
                                  "of at least one scalar field")
             _set_gmres(ksp, rtol, FRESH_SPLIT_ITERATIONS)
             if split_rows is None:
-                split_rows, self._owns_split_rows = SplitRows.extract(A, splits,
-                                                                      v_per_vertex), True
+                per_vertex = None if v_per_vertex == 1 else (v_per_vertex, scalars_per_vertex)
+                split_rows, self._owns_split_rows = SplitRows.extract(A, splits, per_vertex), True
             self.split_rows = split_rows
             # The scalar block is copied out only when its LU is refreshed (1 step in
             # 10-20 in a transient), not every step (at 13k vertices 2 ms a step on one

@@ -39,12 +39,15 @@ def compare(path: str, overrides: list[str]) -> dict:
         v_columns = split.groups[0].duplicate()
         pairs = [(split.row_blocks[0], reference.createSubMatrix(split.groups[0], None)),
                  (split.row_blocks[1], reference.createSubMatrix(split.groups[1], None)),
-                 (split.v_block, reference.createSubMatrix(split.groups[0], v_columns))]
+                 (split.v_block, reference.createSubMatrix(split.groups[0], v_columns)),
+                 (split.sv_block, reference.createSubMatrix(split.groups[1], v_columns))]
     rhs_difference = fast.interleaving.rhs.copy()
     rhs_difference.axpy(-1.0, blocks.interleaving.rhs)
     return {"split": split is not None,
             "differences": [relative_difference(a, b) for a, b in pairs],
             "nonzeros": [[a.getInfo()["nz_used"], b.getInfo()["nz_used"]] for a, b in pairs],
+            # v*'s blocks are kept in vertex blocks: explicit zeros in partly empty ones.
+            "vertex_blocks": [a.getType().endswith("baij") for a, _ in pairs],
             "rhs_difference": rhs_difference.norm(PETSc.NormType.INFINITY)
             / blocks.interleaving.rhs.norm(PETSc.NormType.INFINITY),
             "fast_path": fast.cell_assembler is not None and blocks.cell_assembler is None,

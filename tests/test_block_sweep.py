@@ -101,7 +101,7 @@ def test_vertex_block_copy_follows_its_source():
     for i, j in zip(rows, columns):
         source.setValue(i, j, dense[i, j])
     source.assemble()
-    copy = VertexBlockCopy(source, (n, n))
+    copy = VertexBlockCopy(source, ((n, n), (n, n)))
     assert copy.matrix.getType() == "seqbaij" and copy.matrix.getBlockSize() == 3
     assert np.array_equal(copy.matrix.convert("dense", PETSc.Mat()).getDenseArray(), dense)
     changed = np.where(dense != 0.0, rng.standard_normal((n, n)), 0.0)
@@ -111,4 +111,4 @@ def test_vertex_block_copy_follows_its_source():
     copy.update()
     assert np.array_equal(copy.matrix.convert("dense", PETSc.Mat()).getDenseArray(), changed)
     with pytest.raises(ValueError, match="12 rows are not groups of 5 per vertex"):
-        VertexBlockCopy(source, (n, n), block_size=5)
+        VertexBlockCopy(source, ((n, n), (n, n)), (5, 3))

@@ -14,6 +14,7 @@ import pytest
 import ufl
 from dolfinx import fem
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from conftest import ROOT, mpirun_command, run_command
 from fluidsurf import geometry
@@ -54,13 +55,20 @@ def test_fast_assembly_matches_the_block_assembly(name):
     if split is not None:
         v_columns = split.groups[0].duplicate()
         reference = blocks.interleaving.matrix
-        for block, rows, columns in ((split.row_blocks[0], split.groups[0], None),
-                                     (split.row_blocks[1], split.groups[1], None),
-                                     (split.v_block, split.groups[0], v_columns)):
+        for block, rows in zip(split.row_blocks, split.groups):
             (ia, ja, va) = block.getValuesCSR()
-            (ib, jb, vb) = reference.createSubMatrix(rows, columns).getValuesCSR()
+            (ib, jb, vb) = reference.createSubMatrix(rows, None).getValuesCSR()
             assert np.array_equal(ia, ib) and np.array_equal(ja, jb)
             assert np.abs(va - vb).max() <= 1e-13 * np.abs(vb).max()
+        # v*'s block and the scalar rows' v* columns, in vertex blocks (with explicit
+        # zeros where a vertex block is partly empty: the H* row has no v* column).
+        for block, rows in ((split.v_block, split.groups[0]), (split.sv_block, split.groups[1])):
+            expected = reference.createSubMatrix(rows, v_columns)
+            difference = block.convert("aij", PETSc.Mat())
+            difference.axpy(-1.0, expected, structure=PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            assert expected.norm(PETSc.NormType.INFINITY) > 0
+            assert (difference.norm(PETSc.NormType.INFINITY)
+                    <= 1e-13 * expected.norm(PETSc.NormType.INFINITY))
     for a, b in ((fast.V, blocks.V), (fast.v, blocks.v), (fast.p, blocks.p)):
         scale = max(np.abs(b.x.array).max(), 1e-300)
         assert np.abs(a.x.array - b.x.array).max() <= 1e-11 * scale
@@ -86,8 +94,9 @@ def test_parallel_fast_assembly_matches_the_block_assembly():
     for scene, comparison in comparisons.items():
         print(scene, comparison)
         assert comparison["fast_path"], scene
-        for (fast, blocks), difference in zip(comparison["nonzeros"], comparison["differences"]):
-            assert fast == blocks > 0, scene
+        for (fast, blocks), difference, vertex_blocks in zip(
+                comparison["nonzeros"], comparison["differences"], comparison["vertex_blocks"]):
+            assert (fast >= blocks > 0) if vertex_blocks else (fast == blocks > 0), scene
             assert difference <= 1e-13, scene
         assert comparison["rhs_difference"] <= 1e-13, scene
 

@@ -10,10 +10,10 @@ Here the fast assembly (solver/cell_assembly.py) fills these matrices itself in 
 same cell loop: serially the row blocks are views of the interleaved CSR matrix's own
 arrays; in parallel each group's row block is assembled from the cell loop's values
 (COO), and the system matrix is the two row blocks stacked (stacked_rows). v*'s block
-is kept in 3 x 3 vertex blocks (BAIJ), gathered from v*'s row block (VertexBlockCopy).
-For any other matrix (dolfinx's
-block assembly, tests) SplitRows.extract takes them out of the matrix as PCFIELDSPLIT
-did.
+and the scalar rows' v* columns (the first residual's) are kept in 3 x 3 vertex blocks
+(BAIJ), gathered from the row blocks (VertexBlockCopy). For any other matrix
+(dolfinx's block assembly, tests) SplitRows.extract takes them out of the matrix as
+PCFIELDSPLIT did.
 
 One application, for the right-hand side x = (x_v, x_s):
     z_v  = K_v^-1 x_v                            (v*'s ILU)

@@ -24,8 +24,9 @@ coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
   ranks at 13k vertices): serially the row blocks share the CSR arrays' memory; in
   parallel they are COO-assembled in place of the whole matrix (their values are
   consecutive slices of the value array), and the system matrix is the row blocks
-  stacked. v*'s block, in 3 x 3 vertex blocks (BAIJ), is gathered from v*'s row block's
-  arrays (VertexBlockCopy).
+  stacked. v*'s diagonal block and the scalar rows' v* columns (the sweep's first
+  residual), in 3 x 3 vertex blocks (BAIJ), are gathered from the row blocks' arrays
+  (VertexBlockCopy).
 
 The right-hand side's linear forms go through the same C++ loop (a cell vector is an
 element tensor with one row), into a value array of the rank's distinct rows: owned
@@ -101,7 +102,8 @@ class InterleavedCellAssembler:
     split: also keep the blocks of fieldsplit's sweep current (`split_rows`, for the
     interleaving's two groups of rows: solver/block_sweep.py): serially the row blocks
     are views of the matrix's arrays; in parallel only they are assembled (COO), and
-    `matrix` is their stack; v*'s block is gathered from its row block (VertexBlockCopy).
+    `matrix` is their stack; v*'s block and the scalar rows' v* columns are gathered
+    from the row blocks (VertexBlockCopy).
     """
 
     def __init__(self, forms: list[list[fem.FormMetaClass | None]],
@@ -185,7 +187,7 @@ class InterleavedCellAssembler:
     def _split_views(self, interleaving, indptr, indices) -> None:
         """Serial split_rows: each group's rows are one range of the CSR matrix's rows,
         so its row block is a matrix on slices of the CSR arrays (the values shared:
-        nothing to copy); v*'s block gathers its values from v*'s row block."""
+        nothing to copy); the vertex-block copies gather from them."""
         size = len(indptr) - 1
         row_group, _ = interleaving.group_positions(np.arange(size))
         row_blocks = []
@@ -208,8 +210,8 @@ class InterleavedCellAssembler:
     def _split_coo(self, interleaving, rows: np.ndarray, columns: np.ndarray) -> None:
         """Parallel split_rows: the rank's distinct pairs (rows, columns) regrouped by
         the group of their row, so that each row block's COO values are one slice of
-        `values`; v*'s block gathers its values from v*'s row block; `matrix` is the
-        row blocks' stack (nothing assembles the whole matrix)."""
+        `values`; the vertex-block copies gather from them; `matrix` is the row
+        blocks' stack (nothing assembles the whole matrix)."""
         comm = interleaving.matrix.getComm()
         row_group, row_index = interleaving.group_positions(rows)
         order = np.argsort(row_group, kind="stable")  # within a group still sorted
@@ -225,7 +227,7 @@ class InterleavedCellAssembler:
                                       row_index[part], columns[part])
                            for g, part in enumerate(self._row_slices))
         for rows_of_group, part in zip(row_blocks, self._row_slices):
-            set_coo_values(rows_of_group, self.values[part])  # assembled, for the v* block
+            set_coo_values(rows_of_group, self.values[part])  # assembled, for the copies
         self._copies = _vertex_block_copies(row_blocks, interleaving)
         self.split_rows = SplitRows(interleaving.group_rows(), row_blocks,
                                     self._copies[0].matrix, sv_block=self._copies[1].matrix)

@@ -411,7 +411,8 @@ class MonolithicSolver:
         # would be called in a finalised interpreter (a segfault). Dropping it now
         # (PCSetType destroys the old type) leaves such a PC harmless.
         for ksp in (self.ksp, *self.sub_ksps):
-            if ksp is not None and ksp.getPC().getType() == PETSc.PC.Type.PYTHON:
+            # (a KSP destroyed before, by an earlier destroy, has no handle)
+            if ksp.handle and ksp.getPC().getType() == PETSc.PC.Type.PYTHON:
                 ksp.getPC().setType(PETSc.PC.Type.NONE)
         for obj in (self._lagged_pc, self._fresh_ksp, self.ksp, *self.sub_ksps,
                     self._scalar_block):

@@ -162,6 +162,22 @@ def test_refresh_every_step_factorises_each_new_matrix_once():
     assert factorizations == [1, 0] * 4
 
 
+
+def test_a_second_destroy_is_harmless():
+    """destroy drops the python PCs' implementation first (solver/linear_solver.py): on
+    an already destroyed solver there is nothing left to drop."""
+    n = 40
+    A = two_field_matrix(n, 0.3)
+    splits = tuple(PETSc.IS().createGeneral(np.arange(slot, n, 2, dtype=PETSc.IntType),
+                                            comm=PETSc.COMM_SELF) for slot in (0, 1))
+    solver = MonolithicSolver(A, "fieldsplit", splits=splits)
+    b, x = A.createVecs()
+    b.set(1.0)
+    solver.solve(b, x)
+    solver.destroy()
+    solver.destroy()
+    assert not solver.ksp.handle
+
 def test_fieldsplit_solves_a_failed_attempt_again_with_a_fresh_scalar_lu():
     """A radian a step: the lagged scalar LU needs about LAGGED_SPLIT_ITERATIONS, and at
     some steps more; those steps are solved again after a fresh factorisation (their

@@ -115,7 +115,7 @@ class SplitRows:
 
 class VertexBlockCopy:
     """A block of the system matrix in vertex blocks (`matrix`): the rows of an assembled
-    AIJ matrix `source` and its columns of one group, as block-CSR (BAIJ) where a vertex
+    AIJ matrix `source` and its v* columns, as block-CSR (BAIJ) where a vertex
     has as many of the rows as of the columns (v*'s diagonal block: 3 x 3; the scalar
     rows by v* columns with three scalar fields), else AIJ; its values gathered by
     `update` from the source's arrays. The source is a group's row block (the fast
@@ -133,17 +133,17 @@ class VertexBlockCopy:
     """
 
     def __init__(self, source: PETSc.Mat, sizes, per_vertex: tuple[int, int] = (3, 3),
-                 columns=None, column_group: int = 0):
+                 columns=None):
         """sizes: the block's ((local, global) rows, (local, global) columns), per_vertex
         of each per vertex (a vertex's consecutive); columns: of the source's global
-        columns, the group each is in and its index there (the block takes
-        column_group's), or None (the source's columns are the block's)."""
+        columns, the group each is in and its index there (the block takes v*'s, group
+        0), or None (the source's columns are the block's)."""
         for (local, total), k, what in zip(sizes, per_vertex, ("rows", "columns")):
             if local % k or total % k:
                 raise ValueError(f"the block's {local} {what} are not groups of {k} per vertex")
         comm = source.getComm()
-        self._source = source
-        sources = local_value_arrays(source)
+        # The source's arrays, kept: they stay in place while its nonzero pattern does.
+        self._sources = sources = local_value_arrays(source)
         saved = [array.copy() for array in sources]
         first = 1  # numbers from 1: an entry that stays 0 has no source entry
         for array in sources:
@@ -156,7 +156,7 @@ class VertexBlockCopy:
             block_columns, kept = source_columns, np.ones(len(source_columns), dtype=bool)
         else:
             group, block_columns = columns(source_columns)
-            kept = group == column_group
+            kept = group == 0
         local_rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))[kept]
         block_columns = block_columns[kept].astype(PETSc.IntType)
         numbers = numbers[kept]
@@ -204,12 +204,11 @@ class VertexBlockCopy:
 
     def update(self) -> None:
         """The values gathered from the source (as it is now); the matrix's state raised."""
-        sources = local_value_arrays(self._source)
         for target, part, slots, positions in self._gathers:
             if slots is None:
-                np.take(sources[part], positions, out=target)
+                np.take(self._sources[part], positions, out=target)
             else:
-                target[slots] = sources[part][positions]
+                target[slots] = self._sources[part][positions]
         self.matrix.stateIncrease()
 
 

@@ -276,8 +276,7 @@ class InterleavedCellAssembler:
 def _vertex_block_copies(row_blocks, interleaving) -> tuple[VertexBlockCopy, VertexBlockCopy]:
     """v*'s diagonal block and the scalar rows' v* columns, gathered from the groups'
     row blocks in vertex blocks (solver/block_sweep.py)."""
-    v_per_vertex, scalars_per_vertex = (sum(interleaving.block_sizes[f] for f in group)
-                                        for group in interleaving.groups)
+    v_per_vertex, scalars_per_vertex = interleaving.group_width(0), interleaving.group_width(1)
     v_sizes, scalar_sizes = interleaving.group_sizes(0), interleaving.group_sizes(1)
     return (VertexBlockCopy(row_blocks[0], (v_sizes, v_sizes), (v_per_vertex, v_per_vertex),
                             interleaving.group_positions),

@@ -222,9 +222,13 @@ class VertexInterleaving:
                              + local[inside] - counts[inside] * start)
         return group, index
 
+    def group_width(self, group: int) -> int:
+        """A group's unknowns per vertex (consecutive in the group's numbering)."""
+        return self._group_spans[group][1]
+
     def group_sizes(self, group: int) -> tuple[int, int]:
         """A group's (local, global) number of rows."""
-        width = self._group_spans[group][1]
+        width = self.group_width(group)
         return width * self.n_owned, width * int(self._rank_vertex_counts.sum())
 
     def field_rows(self, fields) -> PETSc.IS:

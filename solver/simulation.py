@@ -339,10 +339,13 @@ class Simulation:
             split_rows = self.cell_assembler.split_rows
         elif split:
             splits = self.interleaving.group_rows()
+        # fieldsplit's groups: v*'s unknowns per vertex and the scalar fields'.
+        v_per_vertex, scalars_per_vertex = ((self.interleaving.group_width(0),
+                                             self.interleaving.group_width(1)) if split else (1, 1))
         self.solver = MonolithicSolver(self.interleaving.matrix, solver.method, solver.rtol,
                                        solver.refactor_iterations, solver.petsc_options,
-                                       splits=splits, scalars_per_vertex=len(split_fields[1]),
-                                       split_rows=split_rows, v_per_vertex=3)
+                                       splits=splits, scalars_per_vertex=scalars_per_vertex,
+                                       split_rows=split_rows, v_per_vertex=v_per_vertex)
         self.measure_forms = {name: compile_form(form) for name, form in measure_forms(
             self.mesh, self.V, self.v, self.normal, self.mean_curvature,
             self.sphere_curvature, self.parameters.Be, dx, self.parameters.H0).items()}

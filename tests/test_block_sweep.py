@@ -8,7 +8,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from conftest import ROOT
-from fluidsurf.solver.block_sweep import BlockSweep, SplitRows
+from fluidsurf.solver.block_sweep import BlockSweep, SplitRows, VertexBlockCopy
 from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
@@ -89,8 +89,6 @@ def test_vertex_block_copy_follows_its_source():
     """v*'s block in 3 x 3 vertex blocks (VertexBlockCopy) from an AIJ source whose
     pattern is not block-complete: the same matrix (entries missing from the source stay
     0), again after the source's values change; rows not in vertex groups are refused."""
-    from fluidsurf.solver.block_sweep import VertexBlockCopy
-
     rng = np.random.default_rng(7)
     n = 12  # 4 vertices
     dense = rng.standard_normal((n, n))

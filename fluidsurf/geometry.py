@@ -55,10 +55,14 @@ __all__ = [
     "lumped_mass",
     "measure_mesh",
     "move_vertices_inplace",
+    "move_vertices_tangentially_inplace",
     "normalize_rows_inplace",
     "quadric_fit_frame",
     "recover_scalar_gradient",
+    "tangent_frames",
+    "tangential_motion_element_systems",
     "triangle_qualities",
+    "update_normals_ale_inplace",
     "update_normals_inplace",
     "vertex_normals",
 ]
@@ -148,6 +152,71 @@ def update_normals_inplace(normals: np.ndarray, gradient_sum: npt.ArrayLike,
         ValueError: for a non-positive mass or a row that normalises to zero.
     """
     _g.update_normals_inplace(normals, _coords(gradient_sum), _coords(mass), float(tau))
+
+
+def move_vertices_tangentially_inplace(x: np.ndarray, mesh_velocity: npt.ArrayLike,
+                                       tau: float) -> None:
+    """Moves the vertices by a tangential mesh velocity, ``X <- X + tau w``, in place.
+
+    With :func:`move_vertices_inplace` this is the ALE motion ``X + tau (V nu + w)``.
+
+    Args:
+        x: vertex coordinates, writeable C-contiguous float64 ``(n_vertices, 3)``.
+        mesh_velocity: ``w``, shape ``(n_vertices, 3)``.
+        tau: time step.
+    """
+    _g.move_vertices_tangentially_inplace(x, _coords(mesh_velocity), float(tau))
+
+
+def update_normals_ale_inplace(normals: np.ndarray, gradient_sum: npt.ArrayLike,
+                               mass: npt.ArrayLike, shape_operator: npt.ArrayLike,
+                               mesh_velocity: npt.ArrayLike, tau: float) -> None:
+    """Normal update of vertices that also slide with ``w``, in place:
+    ``nu <- normalise(nu - tau (gradient_sum_i / mass_i + B_i w_i))``.
+
+    A vertex moving with ``V nu + w`` carries ``nu`` along; its rate of change is the
+    normal time derivative ``-grad_S V`` plus the derivative along ``w``,
+    ``(grad_S nu) w = -B w``.
+
+    Args:
+        normals: ``nu``, writeable C-contiguous float64 ``(n_vertices, 3)``; modified.
+        gradient_sum: summed :func:`accumulate_scalar_gradient` of ``V``.
+        mass: summed :func:`accumulate_lumped_mass`, positive.
+        shape_operator: ``B`` before the move, ``(n_vertices, 9)`` row-major.
+        mesh_velocity: ``w``, ``(n_vertices, 3)``.
+        tau: time step.
+
+    Raises:
+        ValueError: for a non-positive mass or a row that normalises to zero.
+    """
+    _g.update_normals_ale_inplace(normals, _coords(gradient_sum), _coords(mass),
+                                  _coords(shape_operator), _coords(mesh_velocity), float(tau))
+
+
+def tangent_frames(normals: npt.ArrayLike) -> np.ndarray:
+    """``[t1 | t2]`` per vertex, ``(n_vertices, 6)``: the tangent vectors of
+    :func:`quadric_fit_frame` of each normal (the same on every rank for the same normal).
+    """
+    return _g.tangent_frames(_coords(normals))
+
+
+def tangential_motion_element_systems(x: npt.ArrayLike, cells: npt.ArrayLike,
+                                      frames: npt.ArrayLike, targets: npt.ArrayLike,
+                                      matrices: np.ndarray, rhs: np.ndarray) -> None:
+    """Element systems of the tangential mesh motion (ALE), written into ``matrices``
+    ``(n_cells, 36)`` and ``rhs`` ``(n_cells, 6)`` (C-contiguous float64).
+
+    The vertices move from ``targets`` (after the normal motion) within their tangent
+    planes, ``Y_i = targets_i + t1_i a_i1 + t2_i a_i2`` (``frames`` from
+    :func:`tangent_frames`), so that the Dirichlet energy ``sum_T int_T |grad_T Y|^2``
+    on the mesh ``x`` is least: ``sum_j K_ij F_i^T F_j a_j = -sum_j K_ij F_i^T
+    targets_j``, ``K`` the P1 stiffness of ``x``, ``F_i = [t1_i t2_i]``. Cell ``c``'s
+    6 x 6 block (unknowns ``2 k + alpha`` of its vertices ``k``, row-major) and its load
+    are written to row ``c``; summing them over the cells gives that system (the
+    tangential condition of Barrett, Garcke and Nuernberg's parametric scheme).
+    """
+    _g.tangential_motion_element_systems(_coords(x), _cells(cells), _coords(frames),
+                                         _coords(targets), matrices, rhs)
 
 
 # -- accumulation kernels ------------------------------------------------------------------

@@ -56,6 +56,7 @@ class PreviousState:
 
     normal_velocity: object      # V^(m-1), P1
     tangential_velocity: object  # v^(m-1), P1^3 (after the projection step)
+    mesh_velocity: object = None  # w, P1^3: the vertices' tangential velocity (ALE), or None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,6 +99,9 @@ class Choices:
         inertia: "oseen" (grad v* v^(m-1), 2 v^(m-1).grad V) or "newton" (adds the
             other half of the linearisation).
         flow: "navier-stokes" or "stokes" (no inertial terms).
+        mesh_motion: "normal" (the vertices move with V nu, so a nodal value's change is
+            the normal time derivative) or "ale" (they move with V nu + w, w tangential:
+            each time derivative gets the derivative along w subtracted, -w . grad).
         quadrature_degree: explicit quadrature degree of every integral.
     """
 
@@ -108,6 +112,7 @@ class Choices:
     area_correction: bool = False
     inertia: str = "oseen"
     flow: str = "navier-stokes"
+    mesh_motion: str = "normal"
     quadrature_degree: int = 4
 
 

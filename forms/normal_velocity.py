@@ -3,6 +3,7 @@ r"""The normal equation for V^m: paper (num3space), the row of test function alp
 Weak form (method.md, "The coupled linear system"), everything on S^m:
 
     ((V - V^(m-1))/tau, alpha) + 2 (v^(m-1) . grad V, alpha)           [inertia]
+      - (w . grad V, alpha)                                             [ALE, mesh_motion = "ale"]
       + (2/Re) (||B||^2 V, alpha)
       + (p H, alpha)        or  -(p, div_h(alpha nu))                   [area multiplier]
       - (2/Re) (B : grad v*, alpha)
@@ -46,6 +47,13 @@ H0^2 H/2 term that of H0^2/(2 Be) A. On a sphere of radius R (H = -2/R, K = H^2/
 h = H H0 (H0 - H)/2: only H = H0 is force-free, and the pressure takes the constant
 part. H0 is a `fem.Constant`: changing it does not recompile; tests/
 test_spontaneous_curvature.py checks f against finite differences of the discrete E.
+
+ALE: with mesh_motion = "ale" the vertices move with V nu + w (w tangential, the mesh
+velocity), so the nodal difference (V^m_i - V^(m-1)_i)/tau approximates the derivative
+along the vertex path, d_t^n V + w . grad_S V, and the normal time derivative of the
+equation is that difference minus w . grad V (taken at the new level, like the convective
+term). V^(m-1)_i was the value at X_i^(m-1); the point of S^(m-1) that the normal
+motion takes to X_i^m is X_i^(m-1) + tau w + O(tau^2).
 
 Linearisation around t^(m-1): <B v, v> ~ 2 <B v^(m-1), v> - <B v^(m-1), v^(m-1)>;
 2 grad_v V ~ 2 v^(m-1) . grad V (Oseen), plus 2 v . grad V^(m-1) - 2 v^(m-1) . grad V^(m-1)
@@ -91,6 +99,8 @@ def normal_velocity_row(unknowns: Unknowns, geometry: GeometryCoefficients,
     add(a, "V", D * ufl.inner(ufl.grad(V), ufl.grad(alpha)) * dx)
     L = V_old / tau * alpha * dx + D * ufl.inner(ufl.grad(V_old), ufl.grad(alpha)) * dx
 
+    if choices.mesh_motion == "ale":
+        add(a, "V", -ufl.dot(previous.mesh_velocity, ufl.grad(V)) * alpha * dx)  # [ALE]
     if inertial:
         add(a, "V", 2 * ufl.dot(v_old, ufl.grad(V)) * alpha * dx)
     if unknowns.has("v"):

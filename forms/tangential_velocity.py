@@ -8,10 +8,16 @@ Weak form, everything on S^m, v* the extended (Cartesian P1^3) velocity:
       - (1/Re) (H grad V - V grad H - 2 B grad V, alpha)                  [f^m, viscous]
       - (V^(m-1) grad V + V grad V^(m-1), alpha) + (V^(m-1) grad V^(m-1), alpha)  [V grad V]
       + omega_t ((v* . nu) nu, alpha)                                     [normal penalty]
+      - (P (grad v*) w, alpha)                       [ALE, mesh_motion = "ale": w tangential]
       = 0,
 
     a_visc = (P grad v* P, P grad alpha P)   viscous = "covariant" (default), or
     a_visc = (grad v*, grad alpha)           viscous = "cartesian" (literal (num4space)).
+
+ALE (mesh_motion = "ale"): the vertices move with V nu + w, so the nodal difference
+(v* - v^(m-1))/tau is the derivative along the vertex path, the normal time derivative
+plus (grad v) w; the time derivative of the equation is that difference less
+P (grad v*) w (forms/normal_velocity.py derives the same term for V).
 
 For tangential fields (grad w, grad alpha) = (P grad w P, P grad alpha P) + (B w, B alpha):
 the Cartesian reading damps a Killing field like exp(-2t/Re) on the unit sphere
@@ -63,6 +69,9 @@ def tangential_velocity_row(unknowns: Unknowns, geometry: GeometryCoefficients,
     add(a, "v", -1 / Re * K * ufl.dot(v, alpha) * dx)
     add(a, "v", omega_t * ufl.dot(v, nu) * ufl.dot(nu, alpha) * dx)
     L = ufl.dot(ufl.dot(P, v_old), alpha) / tau * dx
+    if choices.mesh_motion == "ale":
+        w = previous.mesh_velocity
+        add(a, "v", -ufl.dot(ufl.dot(P, ufl.dot(ufl.grad(v), w)), alpha) * dx)  # [ALE]
     if inertial:
         add(a, "v", ufl.dot(ufl.dot(ufl.grad(v), v_old), alpha) * dx)
         add(a, "v", -V_old * ufl.dot(ufl.dot(B, v), alpha) * dx)

@@ -205,6 +205,50 @@ PYBIND11_MODULE(_geometry, m) {
         py::arg("normals"), py::arg("gradient_sum"), py::arg("mass"), py::arg("tau"),
         "nu <- normalise(nu - tau gradient_sum / mass), in place");
 
+  m.def("move_vertices_tangentially_inplace",
+        [](const py::object& x, const py::object& mesh_velocity, double tau) {
+          auto xm = out_x3(x, "x", -1);
+          move_vertices_tangentially_inplace(xm, in_x3(mesh_velocity, "mesh_velocity", xm.rows()),
+                                             tau);
+        },
+        py::arg("x"), py::arg("mesh_velocity"), py::arg("tau"), "X <- X + tau w, in place");
+
+  m.def("update_normals_ale_inplace",
+        [](const py::object& normals, const py::object& gradient_sum, const py::object& mass,
+           const py::object& shape_operator, const py::object& mesh_velocity, double tau) {
+          auto nm = out_x3(normals, "normals", -1);
+          update_normals_ale_inplace(nm, in_x3(gradient_sum, "gradient_sum", nm.rows()),
+                                     in_vec(mass, "mass", nm.rows()),
+                                     in_x9(shape_operator, "shape_operator", nm.rows()),
+                                     in_x3(mesh_velocity, "mesh_velocity", nm.rows()), tau);
+        },
+        py::arg("normals"), py::arg("gradient_sum"), py::arg("mass"), py::arg("shape_operator"),
+        py::arg("mesh_velocity"), py::arg("tau"),
+        "nu <- normalise(nu - tau (gradient_sum / mass + B w)), in place");
+
+  m.def("tangent_frames",
+        [](const py::object& normals) { return tangent_frames(in_x3(normals, "normals", -1)); },
+        py::arg("normals"), "[t1 | t2] of quadric_fit_frame per vertex, (n, 6)");
+
+  m.def("tangential_motion_element_systems",
+        [](const py::object& x, const py::object& cells, const py::object& frames,
+           const py::object& targets, const py::object& matrices, const py::object& rhs) {
+          auto xm = in_x3(x, "x", -1);
+          auto cm = in_cells(cells);
+          auto fm = cmap<RowMatrixX6d>(
+              check<double>(frames, "frames", "float64", "(n_vertices, 6)", xm.rows(), 6, false));
+          auto matrices_array =
+              check<double>(matrices, "matrices", "float64", "(n_cells, 36)", cm.rows(), 36, true);
+          auto rhs_array = check<double>(rhs, "rhs", "float64", "(n_cells, 6)", cm.rows(), 6, true);
+          auto mm = wmap<RowMatrixX36d>(matrices_array);
+          auto rm = wmap<RowMatrixX6d>(rhs_array);
+          tangential_motion_element_systems(xm, cm, fm, in_x3(targets, "targets", xm.rows()), mm,
+                                            rm);
+        },
+        py::arg("x"), py::arg("cells"), py::arg("frames"), py::arg("targets"),
+        py::arg("matrices"), py::arg("rhs"),
+        "6 x 6 element matrices and right-hand sides of the tangential mesh motion");
+
   m.def("accumulate_lumped_mass",
         [](const py::object& x, const py::object& cells, const py::object& mass) {
           auto xm = in_x3(x, "x", -1);

@@ -90,6 +90,10 @@ class Numerics:
     """
 
     preset: str = "converged"
+        mesh_motion: "normal" (vertices move with V nu, the paper's motion) | "ale"
+            (with V nu + w, w the tangential slide of least Dirichlet energy after the
+            normal move, solver/mesh_motion.py, and the ALE terms in the equations,
+            forms/normal_velocity.py).
     D: float | None = None
     bending: str | None = None
     viscous: str | None = None
@@ -102,13 +106,16 @@ class Numerics:
 
 
 PRESETS = {
+    mesh_motion: str | None = None
     # The closest reading of the printed scheme that runs the paper's benchmarks.
     "paper": dict(D=62.5, bending="explicit", viscous="cartesian", area_constraint="curvature",
-                  area_penalty=True, area_correction=False, normal="evolved", inertia="oseen", quadrature_degree=4),
+                  area_penalty=True, area_correction=False, normal="evolved", inertia="oseen",
+                  mesh_motion="normal", quadrature_degree=4),
     # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
     "converged": dict(D=0.0, bending="implicit", viscous="covariant",
                       area_constraint="discrete-divergence", area_penalty=False,
-                      area_correction=True, normal="evolved", inertia="oseen", quadrature_degree=4),
+                      area_correction=True, normal="evolved", inertia="oseen",
+                      mesh_motion="normal", quadrature_degree=4),
 }
 
 
@@ -246,6 +253,7 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("time", "t_end"): (lambda v: v > 0, "t_end > 0"),
     ("time", "tolerance"): (lambda v: 0 < v < 1, "0 < tolerance < 1"),
     ("time", "tau_min"): (lambda v: v > 0, "tau_min > 0"),
+    ("numerics", "mesh_motion"): (lambda v: v in ("normal", "ale"), "normal | ale"),
     ("time", "tau_max"): (lambda v: v > 0, "tau_max > 0"),
     ("output", "every"): (lambda v: v >= 1, "every >= 1"),
     ("output", "pvd_every"): (lambda v: v >= 0, "pvd_every >= 0"),

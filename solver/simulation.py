@@ -35,6 +35,7 @@ from fluidsurf.forms.tangential_velocity import tangential_velocity_row
 from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
 from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
 from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
+from fluidsurf.solver.mesh_motion import TangentialMeshMotion
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.surfaces import Surface, create_surface
 from fluidsurf.solver.time_step import StepSizeController
@@ -132,6 +133,13 @@ class Simulation:
         self.H_star = function(S, "H_star")
         self.V_old = function(S, "V_old")
         self.v_old = function(W, "v_old")
+        self.ale = self.numerics["mesh_motion"] == "ale"
+        # w: the vertices' tangential velocity of the last move (ALE), in the forms on S^m.
+        self.mesh_velocity = function(W, "w") if self.ale else None
+        self.tangential_motion = TangentialMeshMotion(self.geometry) if self.ale else None
+        # A callable (x, t, tau) -> the positions after the step's tangential slide, in
+        # place of solver/mesh_motion.py's (tests of the ALE terms prescribe it this way).
+        self.prescribed_mesh_motion = None
 
         model = scene.model
         constant = lambda value: fem.Constant(mesh, PETSc.ScalarType(value))  # noqa: E731
@@ -148,7 +156,7 @@ class Simulation:
             area_constraint=self.numerics["area_constraint"],
             area_penalty=self.numerics["area_penalty"],
             area_correction=self.numerics["area_correction"], inertia=self.numerics["inertia"],
-            flow=scene.model.flow,
+            flow=scene.model.flow, mesh_motion=self.numerics["mesh_motion"],
             quadrature_degree=self.numerics["quadrature_degree"])
 
         # State at t = 0.
@@ -266,7 +274,8 @@ class Simulation:
             normal=self.normal, shape_operator=self.shape_operator,
             mean_curvature=self.mean_curvature, gauss_curvature=self.gauss_curvature,
             norm_squared=self.norm_squared)
-        previous = common.PreviousState(normal_velocity=self.V_old, tangential_velocity=self.v_old)
+        previous = common.PreviousState(normal_velocity=self.V_old, tangential_velocity=self.v_old,
+                                        mesh_velocity=self.mesh_velocity)
         dx = common.measure(self.mesh, self.choices)
         def normal_row():
             a, L = normal_velocity_row(unknowns, geometry, previous, self.parameters,
@@ -422,15 +431,36 @@ class Simulation:
         self.gauss_curvature.x.array[:n] = curvature.gauss
         self.norm_squared.x.array[:n] = curvature.norm_squared
 
+    def _tangential_mesh_velocity(self, tau: float) -> np.ndarray:
+        """w on S^(m-1) (n_local, 3): the prescribed sliding, or the slide of least
+        Dirichlet energy after the normal move (solver/mesh_motion.py)."""
+        x = self.geometry.x
+        if self.prescribed_mesh_motion is not None:
+            return (np.asarray(self.prescribed_mesh_motion(x.copy(), self.t, tau)) - x) / tau
+        n = self.geometry.n_local
+        targets = x + tau * self.V_old.x.array[:n, None] * self.normals
+        return self.tangential_motion.velocity(targets, tau)
+
     def _move_geometry(self, tau: float):
-        velocity = self.V_old.x.array[: self.geometry.n_local]
+        n = self.geometry.n_local
+        velocity = self.V_old.x.array[:n]
+        mesh_velocity = self._tangential_mesh_velocity(tau) if self.ale else None
         if self.numerics["normal"] == "evolved":
             np.copyto(self._previous_normals, self.normals)
-            # grad_S V^(m-1) lives on S^(m-1): update nu before moving the vertices.
-            self.geometry.update_normals_inplace(self.normals, velocity, tau)
+            # grad_S V^(m-1) (and B^(m-1) w) live on S^(m-1): update nu before the move.
+            if self.ale:
+                self.geometry.update_normals_ale_inplace(
+                    self.normals, velocity, self.shape_operator.x.array[: 9 * n].reshape(-1, 9),
+                    mesh_velocity, tau)
+            else:
+                self.geometry.update_normals_inplace(self.normals, velocity, tau)
             self.geometry.move_vertices(velocity, self._previous_normals, tau)
         else:
             self.geometry.move_vertices(velocity, self.normals, tau)
+        if self.ale:
+            self.geometry.move_vertices_tangentially(mesh_velocity, tau)
+            self.mesh_velocity.x.array[: 3 * n] = mesh_velocity.ravel()
+        if self.numerics["normal"] != "evolved":
             self.normals[:] = (self.geometry.fitted_normals() if self.numerics["normal"] == "mesh-fit"
                                else self.geometry.vertex_normals("angle"))
         self._update_geometry_coefficients()
@@ -478,9 +508,12 @@ class Simulation:
         tau = self.tau if tau is None else tau
         self.parameters.tau.value = tau
         start = time.perf_counter()
-        if self.scene.model.surface == "evolving":
+        if self.scene.model.surface == "evolving" or self.ale:  # a fixed surface may slide
             try:
                 self._move_geometry(tau)
+            except SolverFailure as error:  # the tangential mesh motion's solve
+                raise SimulationFailure(
+                    f"step {self.step_index + 1} (t = {self.t + tau:.6g}): {error}") from None
             except ValueError as error:  # the geometry module's checks: a degenerate mesh
                 raise SimulationFailure(
                     f"step {self.step_index + 1} (t = {self.t + tau:.6g}): the moved surface "
@@ -552,6 +585,7 @@ class Simulation:
             "extent_z": high[2] - low[2],
             "L_x": values["L_x"], "L_y": values["L_y"], "L_z": values["L_z"],
             "normal_drift_deg": drift,
+            "min_quality": report.min_quality,
             "tau": self.tau,
             "ksp_its": self.last_stats.iterations if self.last_stats else 0,
             "factorizations": self.solver.total.factorizations,

@@ -200,6 +200,28 @@ class VertexGeometry:
                 self.x, self.owned_cells, normal_velocity, out))
         geometry.update_normals_inplace(normals, gradient_sum, self.mass, tau)
 
+    def move_vertices_tangentially(self, mesh_velocity: np.ndarray, tau: float):
+        """X <- X + tau w (the tangential part of the ALE motion), then masses refreshed."""
+        mesh_velocity = np.ascontiguousarray(mesh_velocity, dtype=np.float64)
+        if self.dofs_are_nodes:
+            geometry.move_vertices_tangentially_inplace(self.mesh.geometry.x, mesh_velocity, tau)
+        else:
+            moved = self.x.copy()
+            geometry.move_vertices_tangentially_inplace(moved, mesh_velocity, tau)
+            self.mesh.geometry.x[self.node_of_dof] = moved
+        self.refresh()
+
+    def update_normals_ale_inplace(self, normals: np.ndarray, normal_velocity: np.ndarray,
+                                   shape_operator: np.ndarray, mesh_velocity: np.ndarray,
+                                   tau: float) -> None:
+        """nu <- normalise(nu - tau (grad_S V + B w)) for vertices sliding with w."""
+        normal_velocity = np.ascontiguousarray(normal_velocity, dtype=np.float64)
+        gradient_sum = self._vertex_sum(
+            self._sum_vector, lambda out: geometry.accumulate_scalar_gradient(
+                self.x, self.owned_cells, normal_velocity, out))
+        geometry.update_normals_ale_inplace(normals, gradient_sum, self.mass, shape_operator,
+                                            mesh_velocity, tau)
+
     # -- global measures -----------------------------------------------------------
 
     def report(self) -> MeshReport:

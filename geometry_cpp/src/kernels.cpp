@@ -100,6 +100,87 @@ void update_normals_inplace(Eigen::Ref<RowMatrixX3d> normals,
   }
 }
 
+void move_vertices_tangentially_inplace(Eigen::Ref<RowMatrixX3d> x,
+                                        const Eigen::Ref<const RowMatrixX3d>& mesh_velocity,
+                                        double tau) {
+  require_rows(mesh_velocity.rows(), x.rows(), "mesh_velocity", "(n_vertices, 3)");
+  x += tau * mesh_velocity;
+}
+
+void update_normals_ale_inplace(Eigen::Ref<RowMatrixX3d> normals,
+                                const Eigen::Ref<const RowMatrixX3d>& gradient_sum,
+                                const Eigen::Ref<const VectorXd>& mass,
+                                const Eigen::Ref<const RowMatrixX9d>& shape_operator,
+                                const Eigen::Ref<const RowMatrixX3d>& mesh_velocity, double tau) {
+  const Eigen::Index n = normals.rows();
+  require_rows(gradient_sum.rows(), n, "gradient_sum", "(n_vertices, 3)");
+  require_rows(mass.size(), n, "mass", "(n_vertices,)");
+  require_rows(shape_operator.rows(), n, "shape_operator", "(n_vertices, 9)");
+  require_rows(mesh_velocity.rows(), n, "mesh_velocity", "(n_vertices, 3)");
+  auto rate = [&](Eigen::Index i) -> Eigen::RowVector3d {
+    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> B(
+        shape_operator.row(i).data());
+    return gradient_sum.row(i) / mass[i] + (B * mesh_velocity.row(i).transpose()).transpose();
+  };
+  for (Eigen::Index i = 0; i < n; ++i) {
+    require_positive_mass(mass, i);
+    require_normalisable(normals.row(i) - tau * rate(i), i);
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    normals.row(i) -= tau * rate(i);
+    normals.row(i).normalize();
+  }
+}
+
+RowMatrixX6d tangent_frames(const Eigen::Ref<const RowMatrixX3d>& normals) {
+  RowMatrixX6d frames(normals.rows(), 6);
+  Vec3 t1, t2, n;
+  for (Eigen::Index i = 0; i < normals.rows(); ++i) {
+    const Eigen::RowVector3d row = normals.row(i);
+    require_normalisable(row, i);
+    quadric_fit_frame(row.transpose(), t1, t2, n);
+    frames.row(i) << t1.transpose(), t2.transpose();
+  }
+  return frames;
+}
+
+void tangential_motion_element_systems(const Eigen::Ref<const RowMatrixX3d>& x,
+                                       const Eigen::Ref<const RowMatrixX3i>& cells,
+                                       const Eigen::Ref<const RowMatrixX6d>& frames,
+                                       const Eigen::Ref<const RowMatrixX3d>& targets,
+                                       Eigen::Ref<RowMatrixX36d> matrices,
+                                       Eigen::Ref<RowMatrixX6d> rhs) {
+  require_rows(frames.rows(), x.rows(), "frames", "(n_vertices, 6)");
+  require_rows(targets.rows(), x.rows(), "targets", "(n_vertices, 3)");
+  require_rows(matrices.rows(), cells.rows(), "matrices", "(n_cells, 36)");
+  require_rows(rhs.rows(), cells.rows(), "rhs", "(n_cells, 6)");
+  require_valid_cells(cells, x.rows());
+  Vec3 grad[3];
+  for (Eigen::Index c = 0; c < cells.rows(); ++c) {
+    double area = 0.0;
+    matrices.row(c).setZero();
+    rhs.row(c).setZero();
+    if (!basis_gradients(corners(x, cells, c), grad, area)) continue;
+    Eigen::Matrix<double, 3, 2> F[3];
+    for (int a = 0; a < 3; ++a) {
+      const auto f = frames.row(cells(c, a));
+      F[a].col(0) = f.head<3>().transpose();
+      F[a].col(1) = f.tail<3>().transpose();
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) {
+        const double k = area * grad[a].dot(grad[b]);
+        const Eigen::Matrix2d block = k * F[a].transpose() * F[b];
+        const Eigen::Vector2d load = -k * F[a].transpose() * targets.row(cells(c, b)).transpose();
+        for (int alpha = 0; alpha < 2; ++alpha) {
+          rhs(c, 2 * a + alpha) += load[alpha];
+          for (int beta = 0; beta < 2; ++beta)
+            matrices(c, 6 * (2 * a + alpha) + 2 * b + beta) = block(alpha, beta);
+        }
+      }
+  }
+}
+
 void accumulate_lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
                             const Eigen::Ref<const RowMatrixX3i>& cells,
                             Eigen::Ref<VectorXd> mass) {

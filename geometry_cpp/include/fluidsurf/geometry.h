@@ -63,6 +63,10 @@ using RowMatrixX3i = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMa
 using RowMatrixX9d = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
 /// Per-vertex quadric-fit moments: shape (n, 20), row-major; layout in accumulate_quadric_fit.
 using RowMatrixX20d = Eigen::Matrix<double, Eigen::Dynamic, 20, Eigen::RowMajor>;
+/// Per-vertex tangent frames [t1 | t2]: shape (n, 6), row-major.
+using RowMatrixX6d = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
+/// Per-cell 6 x 6 element matrices, row-major: shape (n_cells, 36).
+using RowMatrixX36d = Eigen::Matrix<double, Eigen::Dynamic, 36, Eigen::RowMajor>;
 using Eigen::VectorXd;
 
 // ---------------------------------------------------------------------------------------
@@ -92,6 +96,74 @@ void move_vertices_inplace(Eigen::Ref<RowMatrixX3d> x,
 void update_normals_inplace(Eigen::Ref<RowMatrixX3d> normals,
                             const Eigen::Ref<const RowMatrixX3d>& gradient_sum,
                             const Eigen::Ref<const VectorXd>& mass, double tau);
+
+/// Moves the vertices by a tangential mesh velocity: X_i <- X_i + tau * w_i (in place).
+/// With move_vertices_inplace this is the ALE mesh motion X^m = X^{m-1} + tau (V nu + w).
+///
+/// @param[in,out] x  vertex coordinates, shape (n_vertices, 3), row-major.
+/// @param[in] mesh_velocity  w, shape (n_vertices, 3), row-major.
+/// @param[in] tau  time step.
+void move_vertices_tangentially_inplace(Eigen::Ref<RowMatrixX3d> x,
+                                        const Eigen::Ref<const RowMatrixX3d>& mesh_velocity,
+                                        double tau);
+
+/// Finish of the normal update on a mesh whose vertices also move tangentially with w:
+/// nu_i <- normalise(nu_i - tau * (gradient_sum_i / mass_i + B_i w_i)), in place.
+/// A vertex carries nu along X' = V nu + w, so d/dt nu_i = d_t^n nu + (grad_S nu) w
+/// = -grad_S V - B w (B = -grad_S nu symmetric). w = 0 is update_normals_inplace.
+///
+/// @param[in,out] normals  nu, shape (n_vertices, 3), row-major.
+/// @param[in] gradient_sum  summed accumulate_scalar_gradient of V, shape (n_vertices, 3).
+/// @param[in] mass  summed accumulate_lumped_mass, shape (n_vertices,), > 0.
+/// @param[in] shape_operator  B at the vertices (before the move), shape (n_vertices, 9).
+/// @param[in] mesh_velocity  w, shape (n_vertices, 3), row-major.
+/// @param[in] tau  time step.
+/// @throws std::invalid_argument as update_normals_inplace; `normals` is then unchanged.
+void update_normals_ale_inplace(Eigen::Ref<RowMatrixX3d> normals,
+                                const Eigen::Ref<const RowMatrixX3d>& gradient_sum,
+                                const Eigen::Ref<const VectorXd>& mass,
+                                const Eigen::Ref<const RowMatrixX9d>& shape_operator,
+                                const Eigen::Ref<const RowMatrixX3d>& mesh_velocity, double tau);
+
+/// Tangent frames of the vertices: row i = [t1 | t2] of quadric_fit_frame(normals_i),
+/// shape (n_vertices, 6), so that (t1, t2, normals_i / |normals_i|) is right-handed
+/// orthonormal and every rank builds the same frame from the same normal.
+///
+/// @param[in] normals  shape (n_vertices, 3), non-zero finite rows.
+/// @throws std::invalid_argument naming the first zero or non-finite row.
+RowMatrixX6d tangent_frames(const Eigen::Ref<const RowMatrixX3d>& normals);
+
+/// Element systems of the tangential mesh velocity (ALE), one per given cell T:
+/// the vertices are to move from `targets` (the positions after the normal motion,
+/// X + tau V nu) within their tangent planes, Y_i = targets_i + t1_i a_i1 + t2_i a_i2,
+/// so that the Dirichlet energy of the step's map, int_T |grad_T Y|^2 summed over the
+/// cells of the current mesh x, is least. Its minimiser solves
+///     sum_j K_ij F_i^T F_j a_j = -sum_j K_ij F_i^T targets_j   for every vertex i,
+/// K the P1 stiffness matrix (cotangent weights) of x, F_i = [t1_i t2_i] (3 x 2).
+/// This is the tangential condition of the parametric scheme of Barrett, Garcke &
+/// Nuernberg (J. Comput. Phys. 222 (2007); SIAM J. Sci. Comput. 31 (2008)): the
+/// discrete Laplacian of the new positions is normal at every vertex, which makes each
+/// step's map as close to conformal as the normal motion allows and keeps the triangles'
+/// angles.
+///
+/// Writes, for cell c with vertices (k0, k1, k2), the row-major 6 x 6 element matrix
+/// E(2 a + alpha, 2 b + beta) = K^T_ab (t_alpha,ka . t_beta,kb) into matrices.row(c) and
+/// the element right-hand side r(2 a + alpha) = -sum_b K^T_ab (t_alpha,ka . targets_kb)
+/// into rhs.row(c), with K^T_ab = |T| grad_T phi_a . grad_T phi_b. A zero-area cell gets
+/// zero blocks.
+///
+/// @param[in] x  shape (n_vertices, 3), row-major (the mesh the energy is measured on).
+/// @param[in] cells  shape (n_cells, 3), int32, row-major.
+/// @param[in] frames  tangent_frames of the vertices, shape (n_vertices, 6).
+/// @param[in] targets  shape (n_vertices, 3), row-major.
+/// @param[out] matrices  shape (n_cells, 36), row-major (overwritten).
+/// @param[out] rhs  shape (n_cells, 6), row-major (overwritten).
+void tangential_motion_element_systems(const Eigen::Ref<const RowMatrixX3d>& x,
+                                       const Eigen::Ref<const RowMatrixX3i>& cells,
+                                       const Eigen::Ref<const RowMatrixX6d>& frames,
+                                       const Eigen::Ref<const RowMatrixX3d>& targets,
+                                       Eigen::Ref<RowMatrixX36d> matrices,
+                                       Eigen::Ref<RowMatrixX6d> rhs);
 
 // ---------------------------------------------------------------------------------------
 // Accumulation kernels (add contributions of the given cells; arrays zeroed by the caller)

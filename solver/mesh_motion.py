@@ -1,0 +1,117 @@
+"""The tangential mesh velocity of mesh_motion = "ale": which way the vertices slide.
+
+The physics fixes only the normal motion V nu of the surface; the vertices may also move
+tangentially with any w, provided the equations carry the ALE terms (forms/). With the
+normal motion alone the triangles follow the surface's stretching until they collapse.
+Here w is chosen as in the parametric scheme of Barrett, Garcke and Nuernberg: after the
+normal move to targets Y0 = X + tau V nu, the vertices slide within their tangent
+planes, Y = Y0 + tau w, so that the Dirichlet energy of the step's map measured on the
+current mesh, sum_T int_T |grad_T Y|^2, is least. Then the discrete Laplacian of Y is
+normal at every vertex: the step's map is as close to conformal as the normal motion
+allows, so the triangles keep their angles and the vertices spread where the surface
+grows. Per step this is one symmetric positive definite system of two unknowns per
+vertex (the tangent-plane coordinates), assembled from the C++ element systems
+(fluidsurf.geometry.tangential_motion_element_systems) and solved by PETSc CG.
+
+Any w is admissible (the ALE terms use the same w), so the system is solved only to a
+loose tolerance; a failed solve still raises, naming the cause.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dolfinx import la
+from petsc4py import PETSc
+
+from fluidsurf import geometry
+from fluidsurf.solver.errors import SolverFailure
+from fluidsurf.solver.petsc_capi import coo_matrix, set_coo_values
+
+
+class TangentialMeshMotion:
+    """w from the least Dirichlet energy of the step's map (module docstring).
+
+    Args:
+        vertex_geometry: the VertexGeometry of the surface mesh (solver/vertex_geometry.py).
+        rtol: relative residual of the CG solve (the accuracy of w does not matter for
+            the scheme's consistency, only for the mesh).
+    """
+
+    def __init__(self, vertex_geometry, rtol: float = 1e-6):
+        self.geometry = vertex_geometry
+        comm = vertex_geometry.comm
+        cells = vertex_geometry.owned_cells
+        index_map = vertex_geometry.index_map
+        global_vertex = np.asarray(index_map.local_to_global(
+            np.arange(vertex_geometry.n_local, dtype=np.int32)), dtype=np.int64)
+        # Unknown 2 k + alpha: tangent coordinate alpha of vertex k (global numbering).
+        local_unknowns = (2 * cells[:, :, None] + np.arange(2)).reshape(-1, 6)
+        global_unknowns = (2 * global_vertex[cells][:, :, None] + np.arange(2)).reshape(-1, 6)
+        self._local_unknowns = local_unknowns
+        rows = np.repeat(global_unknowns, 6, axis=1).ravel()
+        columns = np.tile(global_unknowns, (1, 6)).ravel()
+        owned = 2 * vertex_geometry.n_owned
+        self.matrix = coo_matrix(comm, ((owned, None), (owned, None)), rows, columns)
+        self.matrix.setBlockSize(2)
+        self._element_matrices = np.zeros((len(cells), 36))
+        self._element_rhs = np.zeros((len(cells), 6))
+        self._rhs_sum = la.vector(index_map, bs=2)
+        self._solution = la.vector(index_map, bs=2)
+        self.rhs = self.matrix.createVecRight()
+        self.coordinates = self.matrix.createVecRight()
+        self.ksp = PETSc.KSP().create(comm)
+        self.ksp.setOptionsPrefix("mesh_motion_")
+        self.ksp.setType(PETSc.KSP.Type.CG)
+        # Block Jacobi (one block a rank) with incomplete Cholesky: the system is SPD
+        # like a vector Laplacian; GAMG's Chebyshev smoother made CG report an indefinite
+        # preconditioner on it.
+        self.ksp.getPC().setType(PETSc.PC.Type.BJACOBI)
+        options = PETSc.Options()
+        options["mesh_motion_sub_pc_type"] = "icc"
+        self.ksp.setTolerances(rtol=rtol, atol=0.0, max_it=500)
+        self.ksp.setInitialGuessNonzero(True)
+        self.ksp.setFromOptions()
+        self.ksp.setOperators(self.matrix)
+        self.iterations = 0          # CG iterations of the last solve
+        self.total_iterations = 0
+        self._last_tau = None
+
+    def velocity(self, targets: np.ndarray, tau: float) -> np.ndarray:
+        """w (n_local, 3): the tangential slide from `targets` (the normally moved
+        vertices, n_local x 3) divided by tau, tangential to the mesh's vertex normals."""
+        vertex_geometry = self.geometry
+        x = vertex_geometry.x
+        frames = geometry.tangent_frames(vertex_geometry.vertex_normals("angle"))
+        geometry.tangential_motion_element_systems(
+            x, vertex_geometry.owned_cells, frames, np.ascontiguousarray(targets),
+            self._element_matrices, self._element_rhs)
+        set_coo_values(self.matrix, self._element_matrices.ravel())
+        self.matrix.assemble()
+        rhs = self._rhs_sum.array
+        rhs[:] = 0.0
+        np.add.at(rhs, self._local_unknowns.ravel(), self._element_rhs.ravel())
+        self._rhs_sum.scatter_reverse(la.ScatterMode.add)
+        owned = 2 * vertex_geometry.n_owned
+        self.rhs.array[:] = rhs[:owned]
+        # The last step's slide, rescaled to this step's tau, starts CG.
+        scale = 0.0 if self._last_tau is None else tau / self._last_tau
+        self.coordinates.array[:] = scale * self._solution.array[:owned]
+        self.ksp.solve(self.rhs, self.coordinates)
+        reason = self.ksp.getConvergedReason()
+        if reason < 0:
+            raise SolverFailure(f"the tangential mesh motion's CG did not converge (reason "
+                                f"{reason}) after {self.ksp.getIterationNumber()} iterations")
+        self.iterations = self.ksp.getIterationNumber()
+        self.total_iterations += self.iterations
+        self._last_tau = tau
+        solution = self._solution.array
+        solution[:owned] = self.coordinates.array
+        self._solution.scatter_forward()
+        if not np.all(np.isfinite(solution)):
+            raise SolverFailure("the tangential mesh motion is not finite")
+        a = solution.reshape(-1, 2)
+        return (a[:, :1] * frames[:, :3] + a[:, 1:] * frames[:, 3:]) / tau
+
+    def destroy(self) -> None:
+        for item in (self.ksp, self.matrix, self.rhs, self.coordinates):
+            item.destroy()

@@ -138,7 +138,8 @@ class Simulation:
         self.mesh_velocity = function(W, "w") if self.ale else None
         self.tangential_motion = TangentialMeshMotion(self.geometry) if self.ale else None
         # A callable (x, t, tau) -> the positions after the step's tangential slide, in
-        # place of solver/mesh_motion.py's (tests of the ALE terms prescribe it this way).
+        # place of solver/mesh_motion.py's. It slides the mesh under either mesh_motion
+        # (the ALE terms are there only with "ale"): tests of those terms use it.
         self.prescribed_mesh_motion = None
 
         model = scene.model
@@ -444,7 +445,8 @@ class Simulation:
     def _move_geometry(self, tau: float):
         n = self.geometry.n_local
         velocity = self.V_old.x.array[:n]
-        mesh_velocity = self._tangential_mesh_velocity(tau) if self.ale else None
+        slides = self.ale or self.prescribed_mesh_motion is not None
+        mesh_velocity = self._tangential_mesh_velocity(tau) if slides else None
         if self.numerics["normal"] == "evolved":
             np.copyto(self._previous_normals, self.normals)
             # grad_S V^(m-1) (and B^(m-1) w) live on S^(m-1): update nu before the move.
@@ -457,8 +459,9 @@ class Simulation:
             self.geometry.move_vertices(velocity, self._previous_normals, tau)
         else:
             self.geometry.move_vertices(velocity, self.normals, tau)
-        if self.ale:
+        if slides:
             self.geometry.move_vertices_tangentially(mesh_velocity, tau)
+        if self.ale:
             self.mesh_velocity.x.array[: 3 * n] = mesh_velocity.ravel()
         if self.numerics["normal"] != "evolved":
             self.normals[:] = (self.geometry.fitted_normals() if self.numerics["normal"] == "mesh-fit"
@@ -508,7 +511,9 @@ class Simulation:
         tau = self.tau if tau is None else tau
         self.parameters.tau.value = tau
         start = time.perf_counter()
-        if self.scene.model.surface == "evolving" or self.ale:  # a fixed surface may slide
+        # A fixed surface's vertices may still slide.
+        if (self.scene.model.surface == "evolving" or self.ale
+                or self.prescribed_mesh_motion is not None):
             try:
                 self._move_geometry(tau)
             except SolverFailure as error:  # the tangential mesh motion's solve

@@ -1,19 +1,21 @@
 """Run a scene: the time loop with output, progress, and failure handling.
 
-A failing step (KSP not converged, non-finite solution) stops the run with an error
+A failing step (KSP not converged, non-finite solution, or a surface that fails the
+scene's [checks]: solver/checks.py, run after every step) stops the run with an error
 that names the step, the time and the cause; the output written so far and the last
-good state (state.npz, from the last output step) stay in the folder, and
-provenance.json records status "failed" with the error.
+good state (state.npz, from the last output step before the failure: a state that
+fails a check is never recorded) stay in the folder, and provenance.json records
+status "failed" with the error.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 
 from mpi4py import MPI
 
+from fluidsurf.solver.checks import SurfaceChecker
 from fluidsurf.solver.run_output import RunOutput, check_output_folder
 from fluidsurf.solver.scene import Scene
 from fluidsurf.solver.simulation import Simulation, SimulationFailure
@@ -43,7 +45,8 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
     simulation = Simulation(scene, comm)
     if restart:
         simulation.restore(restart)
-    output = RunOutput(out_dir, simulation, command)
+    checker = SurfaceChecker(scene.checks, simulation)
+    output = RunOutput(out_dir, simulation, command, checker)
     settings = scene.output
     pvd_every = settings.pvd_every or settings.every
     n_steps = max(1, int(round(scene.time.t_end / scene.time.tau)))
@@ -52,6 +55,7 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
     def record():
         written = time.perf_counter()
         row = simulation.measures()
+        checker.check_measures(row)  # before anything of this state is written
         row["wall_s"] = time.perf_counter() - start
         output.write_measures(row)
         if simulation.step_index % pvd_every == 0:
@@ -72,8 +76,7 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
         print(f"fluidsurf: {scene.source}: {simulation.A.getSize()[0]} unknowns "
               f"({', '.join(simulation.fields)}), {stepping}, "
               f"preset {simulation.numerics['preset']}, {comm.size} rank(s)", flush=True)
-    row = record()
-    loop_start, first_step = time.perf_counter(), simulation.step_index
+    loop_start, first_step = None, simulation.step_index
     t_end = scene.time.t_end
 
     def finished() -> bool:
@@ -82,8 +85,12 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
         return simulation.step_index >= n_steps
 
     try:
+        checker.check()  # the initial (or restored) surface
+        row = record()
+        loop_start = time.perf_counter()
         while not finished():
             simulation.step(min(simulation.tau, t_end - simulation.t) if adaptive else None)
+            checker.check()  # raises on a broken surface, before it is recorded
             if simulation.step_index % settings.every == 0 or finished():
                 row = record()
                 per_step = (time.perf_counter() - loop_start) / (simulation.step_index - first_step)
@@ -91,9 +98,6 @@ def run_scene(scene: Scene, out_dir: str, comm: MPI.Comm = MPI.COMM_WORLD,
                              else n_steps - simulation.step_index)
                 if talk:
                     print(_progress_line(row, per_step, int(remaining), area0), flush=True)
-                if not all(math.isfinite(row[k]) for k in ("E_N", "E_T", "area")):
-                    raise SimulationFailure(f"step {simulation.step_index} (t = "
-                                            f"{simulation.t:.6g}): non-finite measures")
     except SimulationFailure as error:
         output.close("failed", time.perf_counter() - start, str(error))
         raise

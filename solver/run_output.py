@@ -7,7 +7,8 @@
     scene.toml        the scene as run: every default filled, numerics resolved
     provenance.json   version, git commit, dolfinx/PETSc versions, mesh statistics,
                       resolved numerics, active fields and terms, ranks, wall time,
-                      status (running|done|failed)
+                      status (running|done|failed|interrupted), the error, the
+                      warnings of the surface checks (solver/checks.py)
     *.png             plots of the measures (matplotlib, if installed)
 """
 
@@ -25,7 +26,7 @@ import numpy as np
 
 MEASURE_COLUMNS = ("step", "t", "E_T", "E_N", "sigma_S", "div_error", "area", "volume",
                    "extent_x", "extent_y", "extent_z", "L_x", "L_y", "L_z",
-                   "normal_drift_deg", "ksp_its", "wall_s")
+                   "normal_drift_deg", "ksp_its", "wall_s", "min_quality")
 
 
 def cpu_name() -> str:
@@ -99,8 +100,10 @@ def check_output_folder(directory: str, overwrite: bool) -> None:
 class RunOutput:
     """The output folder of one run; every method is collective, rank 0 writes files."""
 
-    def __init__(self, directory: str, simulation, command: list[str] | None = None):
+    def __init__(self, directory: str, simulation, command: list[str] | None = None,
+                 checker=None):
         self.simulation = simulation
+        self.checker = checker  # its warnings go into provenance.json
         self.comm = simulation.comm
         self.directory = pathlib.Path(directory)
         self.rank0 = self.comm.rank == 0
@@ -145,6 +148,7 @@ class RunOutput:
             "command": self.command,
             "started_utc": self.started.isoformat(),
             "status": status, "error": error,
+            "check_warnings": list(self.checker.warnings) if self.checker else [],
             "wall_s": wall_s,
             "steps": simulation.step_index, "t": simulation.t,
             "mesh": {"vertices": report.vertices, "cells": report.cells, "h_max": report.h_max,
@@ -256,7 +260,7 @@ def plot_measures(rows: list[dict], directory: pathlib.Path) -> list[pathlib.Pat
     axes[1].set_xlabel("t"), axes[1].legend()
     save(figure, "shape.png")
 
-    figure, axes = plt.subplots(1, 3, figsize=(14, 4))
+    figure, axes = plt.subplots(1, 4, figsize=(18, 4))
     for axis in "xyz":
         axes[0].plot(t, data[f"extent_{axis}"], label=f"extent {axis}")
     axes[0].set_xlabel("t"), axes[0].legend()
@@ -265,5 +269,7 @@ def plot_measures(rows: list[dict], directory: pathlib.Path) -> list[pathlib.Pat
     axes[1].set_xlabel("t"), axes[1].set_ylabel("angular momentum"), axes[1].legend()
     axes[2].plot(t, data["normal_drift_deg"])
     axes[2].set_xlabel("t"), axes[2].set_ylabel("normal drift (deg)")
+    axes[3].plot(t, data["min_quality"])
+    axes[3].set_xlabel("t"), axes[3].set_ylabel("minimum triangle quality")
     save(figure, "extents_momentum_drift.png")
     return written

@@ -7,6 +7,9 @@
     [time]       tau, t_end, adaptive, tolerance, tau_min, tau_max
     [output]     every, pvd_every, plots, checkpoint
     [solver]     method, rtol, refactor_iterations, petsc_options
+    [checks]     enabled, min_quality, max_normal_drift_deg, max_area_error,
+                 max_volume_error, warn_fraction   (solver/checks.py: a run whose surface
+                 breaks down stops with status "failed")
 
 Unknown sections and keys, wrong types and out-of-range values raise InputError
 naming the file, the key, the value and what is allowed, before any mesh is built.
@@ -24,6 +27,7 @@ import tomllib
 import types
 import typing
 
+from fluidsurf.solver.checks import Checks
 from fluidsurf.solver.errors import InputError
 from fluidsurf.solver.surfaces import SurfaceSpec
 
@@ -184,6 +188,7 @@ class Scene:
     time: Time
     output: Output
     solver: Solver
+    checks: Checks = Checks()
     source: str = "<scene>"
 
     def resolved_numerics(self) -> dict:
@@ -221,7 +226,7 @@ class Scene:
 
 
 SECTIONS = {"surface": SurfaceSpec, "initial": Initial, "model": Model, "numerics": Numerics,
-            "time": Time, "output": Output, "solver": Solver}
+            "time": Time, "output": Output, "solver": Solver, "checks": Checks}
 
 # (condition, allowed) per key; conditions see the value only.
 RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
@@ -261,6 +266,12 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
                            "direct | lagged-lu | fieldsplit | petsc"),
     ("solver", "rtol"): (lambda v: 0 < v < 1, "0 < rtol < 1"),
     ("solver", "refactor_iterations"): (lambda v: v >= 1, "refactor_iterations >= 1"),
+    ("checks", "min_quality"): (lambda v: 0 <= v < 1, "0 <= min_quality < 1"),
+    ("checks", "max_normal_drift_deg"): (lambda v: 0 < v <= 180,
+                                         "0 < max_normal_drift_deg <= 180"),
+    ("checks", "max_area_error"): (lambda v: v > 0, "max_area_error > 0"),
+    ("checks", "max_volume_error"): (lambda v: v > 0, "max_volume_error > 0"),
+    ("checks", "warn_fraction"): (lambda v: 0 < v <= 1, "0 < warn_fraction <= 1"),
 }
 
 

@@ -202,21 +202,25 @@ def tangent_frames(normals: npt.ArrayLike) -> np.ndarray:
 
 def tangential_motion_element_systems(x: npt.ArrayLike, cells: npt.ArrayLike,
                                       frames: npt.ArrayLike, targets: npt.ArrayLike,
-                                      matrices: np.ndarray, rhs: np.ndarray) -> None:
+                                      shape_weight: float, matrices: np.ndarray,
+                                      rhs: np.ndarray) -> None:
     """Element systems of the tangential mesh motion (ALE), written into ``matrices``
     ``(n_cells, 36)`` and ``rhs`` ``(n_cells, 6)`` (C-contiguous float64).
 
     The vertices move from ``targets`` (after the normal motion) within their tangent
     planes, ``Y_i = targets_i + t1_i a_i1 + t2_i a_i2`` (``frames`` from
-    :func:`tangent_frames`), so that the Dirichlet energy ``sum_T int_T |grad_T Y|^2``
-    on the mesh ``x`` is least: ``sum_j K_ij F_i^T F_j a_j = -sum_j K_ij F_i^T
-    targets_j``, ``K`` the P1 stiffness of ``x``, ``F_i = [t1_i t2_i]``. Cell ``c``'s
-    6 x 6 block (unknowns ``2 k + alpha`` of its vertices ``k``, row-major) and its load
-    are written to row ``c``; summing them over the cells gives that system (the
-    tangential condition of Barrett, Garcke and Nuernberg's parametric scheme).
+    :func:`tangent_frames`), so that ``sum_T int_T |grad_T Y|^2 + shape_weight sum_T
+    int_Q |grad_Q Y|^2`` is least: the Dirichlet energy of the step's map on the mesh
+    ``x`` (Barrett, Garcke and Nuernberg's tangential condition: the step's map as
+    conformal as it can be) plus that of each triangle measured on an equilateral
+    reference ``Q``, which is ``>= 2 |Y_T|`` with equality exactly for an equilateral
+    ``Y_T``. The minimiser solves ``sum_j K_ij F_i^T F_j a_j = -sum_j K_ij F_i^T
+    targets_j``, ``F_i = [t1_i t2_i]``; cell ``c``'s 6 x 6 block (unknowns
+    ``2 k + alpha`` of its vertices ``k``, row-major) and its load are written to row
+    ``c``, and summing them over the cells gives that system.
     """
     _g.tangential_motion_element_systems(_coords(x), _cells(cells), _coords(frames),
-                                         _coords(targets), matrices, rhs)
+                                         _coords(targets), float(shape_weight), matrices, rhs)
 
 
 # -- accumulation kernels ------------------------------------------------------------------

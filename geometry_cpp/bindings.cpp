@@ -232,7 +232,8 @@ PYBIND11_MODULE(_geometry, m) {
 
   m.def("tangential_motion_element_systems",
         [](const py::object& x, const py::object& cells, const py::object& frames,
-           const py::object& targets, const py::object& matrices, const py::object& rhs) {
+           const py::object& targets, double shape_weight, const py::object& matrices,
+           const py::object& rhs) {
           auto xm = in_x3(x, "x", -1);
           auto cm = in_cells(cells);
           auto fm = cmap<RowMatrixX6d>(
@@ -242,11 +243,11 @@ PYBIND11_MODULE(_geometry, m) {
           auto rhs_array = check<double>(rhs, "rhs", "float64", "(n_cells, 6)", cm.rows(), 6, true);
           auto mm = wmap<RowMatrixX36d>(matrices_array);
           auto rm = wmap<RowMatrixX6d>(rhs_array);
-          tangential_motion_element_systems(xm, cm, fm, in_x3(targets, "targets", xm.rows()), mm,
-                                            rm);
+          tangential_motion_element_systems(xm, cm, fm, in_x3(targets, "targets", xm.rows()),
+                                            shape_weight, mm, rm);
         },
         py::arg("x"), py::arg("cells"), py::arg("frames"), py::arg("targets"),
-        py::arg("matrices"), py::arg("rhs"),
+        py::arg("shape_weight"), py::arg("matrices"), py::arg("rhs"),
         "6 x 6 element matrices and right-hand sides of the tangential mesh motion");
 
   m.def("accumulate_lumped_mass",

@@ -37,8 +37,9 @@ class TangentialMeshMotion:
             the scheme's consistency, only for the mesh).
     """
 
-    def __init__(self, vertex_geometry, rtol: float = 1e-6):
+    def __init__(self, vertex_geometry, shape_weight: float, rtol: float = 1e-6):
         self.geometry = vertex_geometry
+        self.shape_weight = shape_weight
         comm = vertex_geometry.comm
         cells = vertex_geometry.owned_cells
         index_map = vertex_geometry.index_map
@@ -55,6 +56,7 @@ class TangentialMeshMotion:
         self.matrix.setBlockSize(2)
         self._element_matrices = np.zeros((len(cells), 36))
         self._element_rhs = np.zeros((len(cells), 6))
+
         self._rhs_sum = la.vector(index_map, bs=2)
         self._solution = la.vector(index_map, bs=2)
         self.rhs = self.matrix.createVecRight()
@@ -84,7 +86,7 @@ class TangentialMeshMotion:
         frames = geometry.tangent_frames(vertex_geometry.vertex_normals("angle"))
         geometry.tangential_motion_element_systems(
             x, vertex_geometry.owned_cells, frames, np.ascontiguousarray(targets),
-            self._element_matrices, self._element_rhs)
+            self.shape_weight, self._element_matrices, self._element_rhs)
         set_coo_values(self.matrix, self._element_matrices.ravel())
         self.matrix.assemble()
         rhs = self._rhs_sum.array

@@ -106,20 +106,21 @@ class Numerics:
     area_correction: bool | None = None
     normal: str | None = None
     inertia: str | None = None
+    mesh_motion: str | None = None
+    mesh_shape_weight: float | None = None
     quadrature_degree: int | None = None
 
 
 PRESETS = {
-    mesh_motion: str | None = None
     # The closest reading of the printed scheme that runs the paper's benchmarks.
     "paper": dict(D=62.5, bending="explicit", viscous="cartesian", area_constraint="curvature",
                   area_penalty=True, area_correction=False, normal="evolved", inertia="oseen",
-                  mesh_motion="normal", quadrature_degree=4),
+                  mesh_motion="normal", mesh_shape_weight=1.0, quadrature_degree=4),
     # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
     "converged": dict(D=0.0, bending="implicit", viscous="covariant",
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",
-                      mesh_motion="normal", quadrature_degree=4),
+                      mesh_motion="normal", mesh_shape_weight=1.0, quadrature_degree=4),
 }
 
 
@@ -253,12 +254,13 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("numerics", "normal"): (lambda v: v in ("evolved", "mesh", "mesh-fit"),
                              "evolved | mesh | mesh-fit"),
     ("numerics", "inertia"): (lambda v: v in ("oseen", "newton"), "oseen | newton"),
+    ("numerics", "mesh_motion"): (lambda v: v in ("normal", "ale"), "normal | ale"),
+    ("numerics", "mesh_shape_weight"): (lambda v: 0 <= v <= 1e3, "0 <= mesh_shape_weight <= 1000"),
     ("numerics", "quadrature_degree"): (lambda v: 1 <= v <= 10, "1 <= quadrature_degree <= 10"),
     ("time", "tau"): (lambda v: v > 0, "tau > 0"),
     ("time", "t_end"): (lambda v: v > 0, "t_end > 0"),
     ("time", "tolerance"): (lambda v: 0 < v < 1, "0 < tolerance < 1"),
     ("time", "tau_min"): (lambda v: v > 0, "tau_min > 0"),
-    ("numerics", "mesh_motion"): (lambda v: v in ("normal", "ale"), "normal | ale"),
     ("time", "tau_max"): (lambda v: v > 0, "tau_max > 0"),
     ("output", "every"): (lambda v: v >= 1, "every >= 1"),
     ("output", "pvd_every"): (lambda v: v >= 0, "pvd_every >= 0"),

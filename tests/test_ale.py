@@ -32,18 +32,22 @@ def stiffness_reference(x, cells):
     return np.einsum("cai,cbi->cab", edges, edges) / (4 * area[:, None, None])
 
 
-def element_systems_reference(x, cells, frames, targets):
-    K = stiffness_reference(x, cells)
+EQUILATERAL_STIFFNESS = (1.5 * np.eye(3) - 0.5) / np.sqrt(3.0)
+
+
+def element_systems_reference(x, cells, frames, targets, shape_weight):
+    K = stiffness_reference(x, cells) + shape_weight * EQUILATERAL_STIFFNESS
     F = frames.reshape(-1, 2, 3)[cells]                        # (c, a, alpha, 3)
     matrices = np.einsum("cab,caki,cbli->cakbl", K, F, F).reshape(len(cells), 36)
     rhs = -np.einsum("cab,caki,cbi->cak", K, F, targets[cells]).reshape(len(cells), 6)
     return matrices, rhs
 
 
-def assembled_system(x, cells, frames, targets):
+def assembled_system(x, cells, frames, targets, shape_weight=0.0):
     matrices = np.empty((len(cells), 36))
     rhs = np.empty((len(cells), 6))
-    geometry.tangential_motion_element_systems(x, cells, frames, targets, matrices, rhs)
+    geometry.tangential_motion_element_systems(x, cells, frames, targets, shape_weight,
+                                               matrices, rhs)
     unknowns = (2 * cells[:, :, None] + np.arange(2)).reshape(-1, 6)
     rows = np.repeat(unknowns, 6, axis=1).ravel()
     columns = np.tile(unknowns, (1, 6)).ravel()
@@ -78,13 +82,35 @@ def test_tangent_frames_are_orthonormal_and_tangential(distorted_ellipsoid):
     assert np.max(np.abs(np.cross(t1, t2) - normals)) < 1e-14
 
 
-def test_element_systems_match_the_numpy_reference(distorted_ellipsoid):
+@pytest.mark.parametrize("shape_weight", [0.0, 2.5])
+def test_element_systems_match_the_numpy_reference(distorted_ellipsoid, shape_weight):
     x, cells, normals, frames = distorted_ellipsoid
     targets = x + 0.01 * normals * np.sin(3 * x[:, :1])
-    _, _, matrices, rhs = assembled_system(x, cells, frames, targets)
-    reference_matrices, reference_rhs = element_systems_reference(x, cells, frames, targets)
+    _, _, matrices, rhs = assembled_system(x, cells, frames, targets, shape_weight)
+    reference_matrices, reference_rhs = element_systems_reference(x, cells, frames, targets,
+                                                                  shape_weight)
     assert np.max(np.abs(matrices - reference_matrices)) < 1e-12 * np.max(np.abs(matrices))
     assert np.max(np.abs(rhs - reference_rhs)) < 1e-12 * np.max(np.abs(rhs))
+
+
+def test_the_shape_energy_is_least_on_equilateral_triangles():
+    """int_Q |grad_Q Y|^2 = 2 |Y_T| for an equilateral Y_T of any size and orientation,
+    more for any other shape of the same area."""
+    def energy(corners):
+        return np.einsum("i,ij,j->", corners[:, 0], EQUILATERAL_STIFFNESS, corners[:, 0]) + \
+            np.einsum("i,ij,j->", corners[:, 1], EQUILATERAL_STIFFNESS, corners[:, 1])
+
+    def area(corners):
+        (a, b), (c, d) = corners[1] - corners[0], corners[2] - corners[0]
+        return 0.5 * abs(a * d - b * c)
+
+    equilateral = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, np.sqrt(0.75)]])
+    rotation = np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
+    for scale in (0.1, 1.0, 3.0):
+        corners = scale * equilateral @ rotation.T + 0.3
+        assert energy(corners) == pytest.approx(2 * area(corners), rel=1e-14)
+    flattened = equilateral * [1.5, 1 / 1.5]
+    assert energy(flattened) > 2.1 * area(flattened)
 
 
 def test_the_slide_makes_the_discrete_laplacian_normal(distorted_ellipsoid):
@@ -109,29 +135,44 @@ def test_the_slide_makes_the_discrete_laplacian_normal(distorted_ellipsoid):
     assert np.max(after) < 1e-10 * np.max(before)
 
 
-def thickened_torus_quality(slide: bool, steps: int = 30) -> float:
+def thickened_torus_qualities(slide: bool, shape_weight: float = 0.0, steps: int = 30,
+                              rest_steps: int = 0) -> tuple[float, float]:
     """Min quality after moving a torus (R, r) = (1, 0.4) along its vertex normals by 0.3
     in `steps` steps (r -> 0.7: the inner equator shrinks from 0.6 to 0.3), with or
-    without the tangential slide each step."""
+    without the tangential slide each step, and again after `rest_steps` more steps
+    without normal motion."""
     surface = cached_surface(kind="torus", h=0.1, R=1.0, r=0.4)
     x = surface.vertex_geometry.x.copy()
     cells = surface.vertex_geometry.owned_cells
-    for _ in range(steps):
+    qualities = []
+    for step in range(steps + rest_steps):
         normals = geometry.vertex_normals(x, cells, "angle")
-        targets = x + (0.3 / steps) * normals
+        targets = x + (0.3 / steps) * normals if step < steps else x
         if slide:
             frames = geometry.tangent_frames(normals)
-            matrix, vector, _, _ = assembled_system(x, cells, frames, targets)
+            matrix, vector, _, _ = assembled_system(x, cells, frames, targets, shape_weight)
             a = sparse_linalg.spsolve(matrix.tocsc(), vector).reshape(-1, 2)
             targets = targets + a[:, :1] * frames[:, :3] + a[:, 1:] * frames[:, 3:]
         x = targets
-    return float(geometry.triangle_qualities(x, cells).min())
+        if step + 1 in (steps, steps + rest_steps):
+            qualities.append(float(geometry.triangle_qualities(x, cells).min()))
+    return qualities[0], qualities[-1]
 
 
 def test_the_slide_keeps_the_triangles_of_a_thickening_torus():
     """Normal motion alone squeezes the triangles at the inner equator (0.81 -> 0.26
     here); the slide spreads them (0.34)."""
-    assert thickened_torus_quality(slide=True) > thickened_torus_quality(slide=False) + 0.05
+    assert thickened_torus_qualities(True)[0] > thickened_torus_qualities(False)[0] + 0.05
+
+
+def test_the_shape_energy_holds_the_triangles_of_a_surface_at_rest():
+    """With the surface at rest the conformal condition alone lets the mesh drift (its
+    minimum quality falls from 0.34 to 0.25 in 200 steps here); the shape energy holds
+    it."""
+    moved, at_rest = thickened_torus_qualities(True, 0.0, rest_steps=200)
+    assert at_rest < 0.8 * moved
+    moved, at_rest = thickened_torus_qualities(True, 1.0, rest_steps=200)
+    assert at_rest > 0.95 * moved
 
 
 # -- mesh sliding -------------------------------------------------------------------------

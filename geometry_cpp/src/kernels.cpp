@@ -148,28 +148,36 @@ void tangential_motion_element_systems(const Eigen::Ref<const RowMatrixX3d>& x,
                                        const Eigen::Ref<const RowMatrixX3i>& cells,
                                        const Eigen::Ref<const RowMatrixX6d>& frames,
                                        const Eigen::Ref<const RowMatrixX3d>& targets,
-                                       Eigen::Ref<RowMatrixX36d> matrices,
+                                       double shape_weight, Eigen::Ref<RowMatrixX36d> matrices,
                                        Eigen::Ref<RowMatrixX6d> rhs) {
   require_rows(frames.rows(), x.rows(), "frames", "(n_vertices, 6)");
   require_rows(targets.rows(), x.rows(), "targets", "(n_vertices, 3)");
   require_rows(matrices.rows(), cells.rows(), "matrices", "(n_cells, 36)");
   require_rows(rhs.rows(), cells.rows(), "rhs", "(n_cells, 6)");
   require_valid_cells(cells, x.rows());
+  if (!(shape_weight >= 0.0) || !std::isfinite(shape_weight)) {
+    std::ostringstream os;
+    os << "shape_weight = " << shape_weight << " must be finite and >= 0";
+    fail(os.str());
+  }
+  // Stiffness of the equilateral reference triangle: |Q| grad phi_a . grad phi_b.
+  const double equilateral_diagonal = 1.0 / std::sqrt(3.0);
+  const double equilateral_off_diagonal = -0.5 / std::sqrt(3.0);
   Vec3 grad[3];
   for (Eigen::Index c = 0; c < cells.rows(); ++c) {
     double area = 0.0;
-    matrices.row(c).setZero();
-    rhs.row(c).setZero();
-    if (!basis_gradients(corners(x, cells, c), grad, area)) continue;
+    const bool flat = !basis_gradients(corners(x, cells, c), grad, area);
     Eigen::Matrix<double, 3, 2> F[3];
     for (int a = 0; a < 3; ++a) {
       const auto f = frames.row(cells(c, a));
       F[a].col(0) = f.head<3>().transpose();
       F[a].col(1) = f.tail<3>().transpose();
     }
+    rhs.row(c).setZero();
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) {
-        const double k = area * grad[a].dot(grad[b]);
+        const double k = (flat ? 0.0 : area * grad[a].dot(grad[b])) +
+                         shape_weight * (a == b ? equilateral_diagonal : equilateral_off_diagonal);
         const Eigen::Matrix2d block = k * F[a].transpose() * F[b];
         const Eigen::Vector2d load = -k * F[a].transpose() * targets.row(cells(c, b)).transpose();
         for (int alpha = 0; alpha < 2; ++alpha) {

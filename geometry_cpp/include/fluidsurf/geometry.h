@@ -136,33 +136,39 @@ RowMatrixX6d tangent_frames(const Eigen::Ref<const RowMatrixX3d>& normals);
 /// Element systems of the tangential mesh velocity (ALE), one per given cell T:
 /// the vertices are to move from `targets` (the positions after the normal motion,
 /// X + tau V nu) within their tangent planes, Y_i = targets_i + t1_i a_i1 + t2_i a_i2,
-/// so that the Dirichlet energy of the step's map, int_T |grad_T Y|^2 summed over the
-/// cells of the current mesh x, is least. Its minimiser solves
+/// so that the energy
+///     E(Y) = sum_T int_T |grad_T Y|^2  +  shape_weight * sum_T int_Q |grad_Q Y|^2
+/// is least. The first sum is the Dirichlet energy of the step's map measured on the
+/// current mesh x (the tangential condition of the parametric scheme of Barrett,
+/// Garcke & Nuernberg, J. Comput. Phys. 222 (2007): each step's map is as close to
+/// conformal as the normal motion allows). The second measures each triangle on an
+/// equilateral reference triangle Q: int_Q |grad_Q Y|^2 >= 2 |Y_T|, with equality
+/// exactly when Y_T is equilateral, whatever its size, so it pulls every triangle
+/// towards an equilateral shape (the first sum alone keeps the shapes it is given, and
+/// lets them drift when the surface is at rest). With K_ab = K^T_ab + shape_weight *
+/// K^Q_ab, K^T_ab = |T| grad_T phi_a . grad_T phi_b, K^Q_ab = (3 delta_ab - 1) /
+/// (2 sqrt 3), the minimiser solves
 ///     sum_j K_ij F_i^T F_j a_j = -sum_j K_ij F_i^T targets_j   for every vertex i,
-/// K the P1 stiffness matrix (cotangent weights) of x, F_i = [t1_i t2_i] (3 x 2).
-/// This is the tangential condition of the parametric scheme of Barrett, Garcke &
-/// Nuernberg (J. Comput. Phys. 222 (2007); SIAM J. Sci. Comput. 31 (2008)): the
-/// discrete Laplacian of the new positions is normal at every vertex, which makes each
-/// step's map as close to conformal as the normal motion allows and keeps the triangles'
-/// angles.
+/// F_i = [t1_i t2_i] (3 x 2).
 ///
 /// Writes, for cell c with vertices (k0, k1, k2), the row-major 6 x 6 element matrix
-/// E(2 a + alpha, 2 b + beta) = K^T_ab (t_alpha,ka . t_beta,kb) into matrices.row(c) and
-/// the element right-hand side r(2 a + alpha) = -sum_b K^T_ab (t_alpha,ka . targets_kb)
-/// into rhs.row(c), with K^T_ab = |T| grad_T phi_a . grad_T phi_b. A zero-area cell gets
-/// zero blocks.
+/// E(2 a + alpha, 2 b + beta) = K_ab (t_alpha,ka . t_beta,kb) into matrices.row(c) and
+/// the element right-hand side r(2 a + alpha) = -sum_b K_ab (t_alpha,ka . targets_kb)
+/// into rhs.row(c). A zero-area cell gets the shape term only.
 ///
-/// @param[in] x  shape (n_vertices, 3), row-major (the mesh the energy is measured on).
+/// @param[in] x  shape (n_vertices, 3), row-major (the current mesh).
 /// @param[in] cells  shape (n_cells, 3), int32, row-major.
 /// @param[in] frames  tangent_frames of the vertices, shape (n_vertices, 6).
 /// @param[in] targets  shape (n_vertices, 3), row-major.
+/// @param[in] shape_weight  weight of the equilateral-reference energy, >= 0.
 /// @param[out] matrices  shape (n_cells, 36), row-major (overwritten).
 /// @param[out] rhs  shape (n_cells, 6), row-major (overwritten).
+/// @throws std::invalid_argument for a negative or non-finite shape_weight.
 void tangential_motion_element_systems(const Eigen::Ref<const RowMatrixX3d>& x,
                                        const Eigen::Ref<const RowMatrixX3i>& cells,
                                        const Eigen::Ref<const RowMatrixX6d>& frames,
                                        const Eigen::Ref<const RowMatrixX3d>& targets,
-                                       Eigen::Ref<RowMatrixX36d> matrices,
+                                       double shape_weight, Eigen::Ref<RowMatrixX36d> matrices,
                                        Eigen::Ref<RowMatrixX6d> rhs);
 
 // ---------------------------------------------------------------------------------------

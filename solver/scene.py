@@ -90,14 +90,17 @@ class Numerics:
             "mesh-fit" (quadric-fitted normals of S^m: tied to the mesh, and H, K from
             them converge).
         inertia: "oseen" | "newton".
-        quadrature_degree: of every integral.
-    """
-
-    preset: str = "converged"
         mesh_motion: "normal" (vertices move with V nu, the paper's motion) | "ale"
             (with V nu + w, w the tangential slide of least Dirichlet energy after the
             normal move, solver/mesh_motion.py, and the ALE terms in the equations,
             forms/normal_velocity.py).
+        mesh_shape_weight: with "ale", the weight of the energy that pulls every
+            triangle towards an equilateral shape against the conformal condition
+            (0: the conformal condition alone, which lets a mesh at rest drift).
+        quadrature_degree: of every integral.
+    """
+
+    preset: str = "converged"
     D: float | None = None
     bending: str | None = None
     viscous: str | None = None

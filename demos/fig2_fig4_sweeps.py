@@ -32,7 +32,9 @@ def main():
     figure_number = 2 if args.benchmark == "perturbed" else 4
     scene_file = HERE / ("perturbed_sphere.toml" if args.benchmark == "perturbed" else "killing.toml")
     quiet = ["output.plots=false", "output.pvd_every=1000000"]
-    quick = ["surface.h=0.25", "time.tau=0.02", "output.every=2"]
+    # tau = 0.02 at h = 0.25 collapses triangles in the Be = 0.5 transient (minimum quality
+    # 0.57 -> 0.083 at t = 0.12, against 0.49 with tau = 0.01), which [checks] refuses.
+    quick = ["surface.h=0.25", "time.tau=0.01", "output.every=2"]
     re_values, be_values = ((0.5, 2.0), (0.5, 1.0)) if args.quick else (RE_VALUES, BE_VALUES)
 
     sweeps = {"Re": [], "Be": []}

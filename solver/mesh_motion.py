@@ -33,13 +33,14 @@ class TangentialMeshMotion:
 
     Args:
         vertex_geometry: the VertexGeometry of the surface mesh (solver/vertex_geometry.py).
-        rtol: relative residual of the CG solve (the accuracy of w does not matter for
-            the scheme's consistency, only for the mesh).
+        rtol: relative residual of the CG solve. The scheme is consistent with any w,
+            but a loose solve would make runs on different numbers of ranks, or a
+            restarted run, differ by its error.
     """
 
-    def __init__(self, vertex_geometry, shape_weight: float, rtol: float = 1e-6):
+    def __init__(self, vertex_geometry, relaxation_rate: float, rtol: float = 1e-10):
         self.geometry = vertex_geometry
-        self.shape_weight = shape_weight
+        self.relaxation_rate = relaxation_rate
         comm = vertex_geometry.comm
         cells = vertex_geometry.owned_cells
         index_map = vertex_geometry.index_map
@@ -48,7 +49,7 @@ class TangentialMeshMotion:
         # Unknown 2 k + alpha: tangent coordinate alpha of vertex k (global numbering).
         local_unknowns = (2 * cells[:, :, None] + np.arange(2)).reshape(-1, 6)
         global_unknowns = (2 * global_vertex[cells][:, :, None] + np.arange(2)).reshape(-1, 6)
-        self._local_unknowns = local_unknowns
+        self._local_unknowns = local_unknowns.astype(np.intp)
         rows = np.repeat(global_unknowns, 6, axis=1).ravel()
         columns = np.tile(global_unknowns, (1, 6)).ravel()
         owned = 2 * vertex_geometry.n_owned
@@ -83,15 +84,16 @@ class TangentialMeshMotion:
         vertices, n_local x 3) divided by tau, tangential to the mesh's vertex normals."""
         vertex_geometry = self.geometry
         x = vertex_geometry.x
-        frames = geometry.tangent_frames(vertex_geometry.vertex_normals("angle"))
+        normals = vertex_geometry.vertex_normals("angle")
+        frames = geometry.tangent_frames(normals)
         geometry.tangential_motion_element_systems(
             x, vertex_geometry.owned_cells, frames, np.ascontiguousarray(targets),
-            self.shape_weight, self._element_matrices, self._element_rhs)
+            self.relaxation_rate * tau, self._element_matrices, self._element_rhs)
         set_coo_values(self.matrix, self._element_matrices.ravel())
         self.matrix.assemble()
         rhs = self._rhs_sum.array
-        rhs[:] = 0.0
-        np.add.at(rhs, self._local_unknowns.ravel(), self._element_rhs.ravel())
+        rhs[:] = np.bincount(self._local_unknowns.ravel(), self._element_rhs.ravel(),
+                             minlength=len(rhs))
         self._rhs_sum.scatter_reverse(la.ScatterMode.add)
         owned = 2 * vertex_geometry.n_owned
         self.rhs.array[:] = rhs[:owned]
@@ -112,7 +114,24 @@ class TangentialMeshMotion:
         if not np.all(np.isfinite(solution)):
             raise SolverFailure("the tangential mesh motion is not finite")
         a = solution.reshape(-1, 2)
-        return (a[:, :1] * frames[:, :3] + a[:, 1:] * frames[:, 3:]) / tau
+        slide = a[:, :1] * frames[:, :3] + a[:, 1:] * frames[:, 3:]
+        # A slide within the tangent planes of a curved surface changes the enclosed
+        # volume at second order in its length; an offset along the normals by the
+        # same amount everywhere gives it back, so that the slide leaves the volume
+        # (and so a volume constraint) as the normal motion made it.
+        targets_volume = self._global_volume(targets)
+        slid = targets + slide
+        area, slid_volume = self._global_area_and_volume(slid)
+        offset = (targets_volume - slid_volume) / area
+        return (slide + offset * normals) / tau
+
+    def _global_area_and_volume(self, x: np.ndarray) -> tuple[float, float]:
+        local = geometry.measure_mesh(x, self.geometry.owned_cells)
+        area, volume = self.geometry.comm.allreduce(np.array([local.area, local.volume]))
+        return float(area), float(volume)
+
+    def _global_volume(self, x: np.ndarray) -> float:
+        return self._global_area_and_volume(x)[1]
 
     def destroy(self) -> None:
         for item in (self.ksp, self.matrix, self.rhs, self.coordinates):

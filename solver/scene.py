@@ -94,8 +94,9 @@ class Numerics:
             (with V nu + w, w the tangential slide of least Dirichlet energy after the
             normal move, solver/mesh_motion.py, and the ALE terms in the equations,
             forms/normal_velocity.py).
-        mesh_shape_weight: with "ale", the weight of the energy that pulls every
-            triangle towards an equilateral shape against the conformal condition
+        mesh_relaxation_rate: with "ale", the rate (per unit time) at which the slide
+            pulls every triangle towards an equilateral shape, against the conformal
+            condition: the weight of that energy in a step is mesh_relaxation_rate * tau
             (0: the conformal condition alone, which lets a mesh at rest drift).
         quadrature_degree: of every integral.
     """
@@ -110,7 +111,7 @@ class Numerics:
     normal: str | None = None
     inertia: str | None = None
     mesh_motion: str | None = None
-    mesh_shape_weight: float | None = None
+    mesh_relaxation_rate: float | None = None
     quadrature_degree: int | None = None
 
 
@@ -118,12 +119,12 @@ PRESETS = {
     # The closest reading of the printed scheme that runs the paper's benchmarks.
     "paper": dict(D=62.5, bending="explicit", viscous="cartesian", area_constraint="curvature",
                   area_penalty=True, area_correction=False, normal="evolved", inertia="oseen",
-                  mesh_motion="normal", mesh_shape_weight=1.0, quadrature_degree=4),
+                  mesh_motion="normal", mesh_relaxation_rate=200.0, quadrature_degree=4),
     # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
     "converged": dict(D=0.0, bending="implicit", viscous="covariant",
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",
-                      mesh_motion="normal", mesh_shape_weight=1.0, quadrature_degree=4),
+                      mesh_motion="normal", mesh_relaxation_rate=200.0, quadrature_degree=4),
 }
 
 
@@ -203,7 +204,8 @@ class Scene:
         the area penalty) unless the scene turns it off explicitly.
 
         On a fixed surface there is no normal equation, so neither area term exists
-        (area_penalty and area_correction resolve to false). Without bending there is
+        (area_penalty and area_correction resolve to false), and nothing deforms the
+        mesh (mesh_motion resolves to "normal", which there means no motion). Without bending there is
         no bending discretisation to choose: the "bending" entry is left out.
         """
         choices = dict(PRESETS[self.numerics.preset])
@@ -211,6 +213,7 @@ class Scene:
             choices["area_penalty"] = True
         if self.model.surface == "fixed":
             choices["area_penalty"] = choices["area_correction"] = False
+            choices["mesh_motion"] = "normal"  # nothing deforms the mesh to redistribute
         for key, value in dataclasses.asdict(self.numerics).items():
             if key != "preset" and value is not None:
                 choices[key] = value
@@ -258,7 +261,8 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
                              "evolved | mesh | mesh-fit"),
     ("numerics", "inertia"): (lambda v: v in ("oseen", "newton"), "oseen | newton"),
     ("numerics", "mesh_motion"): (lambda v: v in ("normal", "ale"), "normal | ale"),
-    ("numerics", "mesh_shape_weight"): (lambda v: 0 <= v <= 1e3, "0 <= mesh_shape_weight <= 1000"),
+    ("numerics", "mesh_relaxation_rate"): (lambda v: 0 <= v <= 1e6,
+                                           "0 <= mesh_relaxation_rate <= 1e6"),
     ("numerics", "quadrature_degree"): (lambda v: 1 <= v <= 10, "1 <= quadrature_degree <= 10"),
     ("time", "tau"): (lambda v: v > 0, "tau > 0"),
     ("time", "t_end"): (lambda v: v > 0, "t_end > 0"),

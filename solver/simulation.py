@@ -137,7 +137,7 @@ class Simulation:
         # w: the vertices' tangential velocity of the last move (ALE), in the forms on S^m.
         self.mesh_velocity = function(W, "w") if self.ale else None
         self.tangential_motion = (TangentialMeshMotion(
-            self.geometry, self.numerics["mesh_shape_weight"]) if self.ale else None)
+            self.geometry, self.numerics["mesh_relaxation_rate"]) if self.ale else None)
         # A callable (x, t, tau) -> the positions after the step's tangential slide, in
         # place of solver/mesh_motion.py's. It slides the mesh under either mesh_motion
         # (the ALE terms are there only with "ale"): tests of those terms use it.

@@ -198,7 +198,7 @@ def killing_on_a_sliding_sphere(h, mesh_motion, sliding, t_end=0.5, tau=0.01):
         "surface": {"kind": "sphere", "h": h, "normals": "exact"},
         "initial": {"velocity": "killing", "axis": [0.0, -1.0, 0.0]},
         "model": {"surface": "fixed", "flow": "navier-stokes"},
-        "numerics": {"mesh_motion": mesh_motion},
+        "numerics": {"mesh_motion": mesh_motion, "normal": "evolved"},
         "time": {"tau": tau, "t_end": t_end}, "solver": {"method": "direct"}})
     simulation = Simulation(scene, MPI.COMM_SELF)
     if sliding:

@@ -70,10 +70,16 @@ def test_the_paper_presets_breakdown_fails_with_the_last_good_state_kept(tmp_pat
     assert provenance["check_warnings"] and "normal drift" in provenance["check_warnings"][0]
 
 
+#: The paper's mesh motion, whose triangles a large step collapses.
+NORMAL_MOTION = ('numerics.mesh_motion="normal"', 'numerics.normal="evolved"')
+
+
 def test_a_step_too_large_for_the_mesh_fails_on_quality_and_warns_once(tmp_path):
-    """tau = 0.05 at h = 0.1: q 0.117 at step 9 (warning), 0.097 at step 10 (failure)."""
+    """tau = 0.05 at h = 0.1 with the vertices moving along the normal only: q 0.117 at
+    step 9 (warning), 0.097 at step 10 (failure). (The ALE motion of the default keeps
+    this run's triangles: tests/test_ale.py.)"""
     result, provenance, rows, out = run(tmp_path, PERTURBED, "surface.h=0.1", "time.tau=0.05",
-                                        "time.t_end=2", "output.every=5")
+                                        "time.t_end=2", "output.every=5", *NORMAL_MOTION)
     message = assert_failed_and_kept_the_last_good_state(result, provenance, rows, out,
                                                          "min_quality")
     assert "minimum triangle quality" in message
@@ -84,7 +90,8 @@ def test_a_step_too_large_for_the_mesh_fails_on_quality_and_warns_once(tmp_path)
 
 @pytest.mark.mpi
 def test_two_ranks_take_the_same_decision(tmp_path):
-    overrides = ("surface.h=0.1", "time.tau=0.05", "time.t_end=1", "output.every=5")
+    overrides = ("surface.h=0.1", "time.tau=0.05", "time.t_end=1", "output.every=5",
+                 *NORMAL_MOTION)
     serial = run(tmp_path / "one", PERTURBED, *overrides)
     parallel = run(tmp_path / "two", PERTURBED, *overrides, ranks=2)
     assert serial[1]["status"] == parallel[1]["status"] == "failed"

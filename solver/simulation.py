@@ -263,6 +263,8 @@ class Simulation:
                 terms.append("artificial diffusion")
             if self.scene.model.volume != "free":
                 terms.append(f"volume {self.scene.model.volume}")
+        if self.ale:
+            terms.append("ALE")
         return terms
 
     def _build_system(self):

@@ -29,9 +29,35 @@ DEMO_SCENES = {
                                                                      "area correction"]),
     "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia",
                                       "incompressibility"]),
-    "torus_evolving.toml": (["V", "v", "p", "H"], FULL),
+    "torus_evolving.toml": (["V", "v", "p", "H"], FULL + ["ALE"]),
     "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"]),
+    "large_deformation.toml": (["V", "v", "p", "H"], FULL + ["ALE"]),
+    "oblate_vesicle.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier", "ALE"]),
+    "fused_spheres.toml": (["V", "v", "p", "H"], FULL + ["ALE"]),
 }
+
+
+def demo_overrides(name: str, tmp_path) -> list[str]:
+    """Two steps at h = 0.2 (at the largest h gmsh allows for a thin ellipsoid); a scene
+    that reads a surface file gets one written at that h into tmp_path (tests never write
+    into the source tree)."""
+    scene = load_scene(str(ROOT / "demos" / name))
+    h = 0.2
+    if scene.surface.kind == "ellipsoid":
+        h = min(h, min(scene.surface.a, scene.surface.b, scene.surface.c) / 2)
+    overrides = [f"surface.h={h}", f"time.t_end={2 * scene.time.tau}", "output.every=1",
+                 "output.plots=false"]
+    if scene.surface.kind == "file":
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("make_fused_spheres",
+                                                      ROOT / "demos" / "make_fused_spheres.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        mesh = tmp_path / "surface.msh"
+        module.write_fused_spheres(str(mesh), h=h)
+        overrides.append(f'surface.path="{mesh}"')
+    return overrides
 UNKNOWNS_PER_VERTEX = {"V": 1, "v": 3, "p": 1, "H": 1}
 
 
@@ -42,13 +68,11 @@ def test_every_demo_scene_is_listed():
 @pytest.mark.parametrize("name", sorted(DEMO_SCENES))
 def test_demo_scene_runs_and_records_its_fields_and_terms(name, tmp_path):
     fields, terms = DEMO_SCENES[name]
-    tau = load_scene(str(ROOT / "demos" / name)).time.tau
-    scene = load_scene(str(ROOT / "demos" / name), overrides=[
-        "surface.h=0.2", f"time.t_end={2 * tau}", "output.every=1", "output.plots=false"])
-    rows = run_scene(scene, str(tmp_path), MPI.COMM_SELF, progress=False)
+    scene = load_scene(str(ROOT / "demos" / name), overrides=demo_overrides(name, tmp_path))
+    rows = run_scene(scene, str(tmp_path / "run"), MPI.COMM_SELF, progress=False)
     assert len(rows) == 3 and rows[-1]["step"] == 2
     assert all(math.isfinite(rows[-1][key]) for key in ("E_N", "E_T", "area", "sigma_S"))
-    provenance = json.loads((tmp_path / "provenance.json").read_text())
+    provenance = json.loads((tmp_path / "run" / "provenance.json").read_text())
     assert provenance["status"] == "done"
     assert provenance["active_fields"] == fields
     assert provenance["active_terms"] == terms
@@ -71,13 +95,11 @@ def test_demo_scene_runs_under_the_paper_preset(name, tmp_path):
     """Every reduction works under both presets: under "paper" (explicit bending, no H*)
     the same scene builds its fields minus H* and runs."""
     fields = [f for f in DEMO_SCENES[name][0] if f != "H"]
-    tau = load_scene(str(ROOT / "demos" / name)).time.tau
-    scene = load_scene(str(ROOT / "demos" / name), overrides=[
-        "surface.h=0.2", f"time.t_end={2 * tau}", "output.every=1", "output.plots=false",
-        'numerics.preset="paper"'])
-    rows = run_scene(scene, str(tmp_path), MPI.COMM_SELF, progress=False)
+    scene = load_scene(str(ROOT / "demos" / name),
+                       overrides=demo_overrides(name, tmp_path) + ['numerics.preset="paper"'])
+    rows = run_scene(scene, str(tmp_path / "run"), MPI.COMM_SELF, progress=False)
     assert all(math.isfinite(rows[-1][key]) for key in ("E_N", "E_T", "area", "sigma_S"))
-    provenance = json.loads((tmp_path / "provenance.json").read_text())
+    provenance = json.loads((tmp_path / "run" / "provenance.json").read_text())
     assert provenance["status"] == "done" and provenance["numerics"]["preset"] == "paper"
     assert provenance["active_fields"] == fields
     assert provenance["unknowns"] == provenance["mesh"]["vertices"] * sum(

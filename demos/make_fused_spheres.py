@@ -17,6 +17,8 @@ import pathlib
 
 import gmsh
 
+from fluidsurf.solver.surfaces import mesh_cad_surface
+
 
 def write_fused_spheres(path: str, h: float = 0.07, offset: float = 0.7) -> None:
     """Mesh the union of the unit spheres around (+-offset, 0, 0) with edge length h."""
@@ -33,12 +35,7 @@ def write_fused_spheres(path: str, h: float = 0.07, offset: float = 0.7) -> None
         # The physical group on the surfaces alone, so that only triangles are written.
         surfaces = [tag for _, tag in gmsh.model.getEntities(2)]
         gmsh.model.addPhysicalGroup(2, surfaces)
-        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
-        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 6)
-        gmsh.model.mesh.generate(2)
+        mesh_cad_surface(gmsh, h)  # fluidsurf's own gmsh sizing, as for its built-in shapes
         gmsh.option.setNumber("Mesh.Binary", 1)
         gmsh.write(str(path))
     finally:

@@ -3,18 +3,24 @@
 The physics fixes only the normal motion V nu of the surface; the vertices may also move
 tangentially with any w, provided the equations carry the ALE terms (forms/). With the
 normal motion alone the triangles follow the surface's stretching until they collapse.
-Here w is chosen as in the parametric scheme of Barrett, Garcke and Nuernberg: after the
-normal move to targets Y0 = X + tau V nu, the vertices slide within their tangent
-planes, Y = Y0 + tau w, so that the Dirichlet energy of the step's map measured on the
-current mesh, sum_T int_T |grad_T Y|^2, is least. Then the discrete Laplacian of Y is
-normal at every vertex: the step's map is as close to conformal as the normal motion
-allows, so the triangles keep their angles and the vertices spread where the surface
-grows. Per step this is one symmetric positive definite system of two unknowns per
-vertex (the tangent-plane coordinates), assembled from the C++ element systems
-(fluidsurf.geometry.tangential_motion_element_systems) and solved by PETSc CG.
+After the normal move to targets Y0 = X + tau V nu, the vertices slide within the
+tangent planes of the mesh's vertex normals, Y = Y0 + tau w, so that
 
-Any w is admissible (the ALE terms use the same w), so the system is solved only to a
-loose tolerance; a failed solve still raises, naming the cause.
+    sum_T int_T |grad_T Y|^2 + (relaxation_rate * tau) sum_T int_Q |grad_Q Y|^2
+
+is least: the Dirichlet energy of the step's map on the current mesh (the tangential
+condition of Barrett, Garcke and Nuernberg's parametric scheme: each step's map as
+conformal as the normal motion allows) plus, measured on an equilateral reference Q for
+every triangle, an energy that is least on equilateral triangles of any size and pulls
+the mesh towards them at `relaxation_rate` (the first term alone lets a mesh at rest
+drift). Per step this is one symmetric positive definite system of two unknowns per
+vertex, assembled from the C++ element systems
+(fluidsurf.geometry.tangential_motion_element_systems) and solved by PETSc CG.
+docs/mesh_motion.md derives the ALE terms and reports the measurements.
+
+Any w is admissible (the ALE terms use the same w), but the system is solved tightly,
+so that runs on any number of ranks, and restarted runs, agree; a failed solve raises,
+naming the cause.
 """
 
 from __future__ import annotations
@@ -29,10 +35,12 @@ from fluidsurf.solver.petsc_capi import coo_matrix, set_coo_values
 
 
 class TangentialMeshMotion:
-    """w from the least Dirichlet energy of the step's map (module docstring).
+    """w from the least energy of the step's map (module docstring).
 
     Args:
         vertex_geometry: the VertexGeometry of the surface mesh (solver/vertex_geometry.py).
+        relaxation_rate: the rate (per unit time) of the pull towards equilateral
+            triangles; a step's weight of that energy is relaxation_rate * tau.
         rtol: relative residual of the CG solve. The scheme is consistent with any w,
             but a loose solve would make runs on different numbers of ranks, or a
             restarted run, differ by its error.

@@ -171,7 +171,9 @@ class _GmshSession:
         return False
 
 
-def _mesh_cad_surface(gmsh, h: float) -> None:
+def mesh_cad_surface(gmsh, h: float) -> None:
+    """Triangulate the current gmsh model's CAD surfaces with edge length h (no curvature
+    sizing, which would override h and spoil convergence studies)."""
     gmsh.model.occ.synchronize()
     gmsh.option.setNumber("Mesh.MeshSizeMin", h)
     gmsh.option.setNumber("Mesh.MeshSizeMax", h)
@@ -240,7 +242,7 @@ def build_gmsh_surface(spec: SurfaceSpec) -> RawSurface:
             occ.addTorus(0, 0, 0, spec.R, spec.r)
         elif spec.kind == "perturbed-sphere":
             occ.addSphere(0, 0, 0, 1.0)
-        _mesh_cad_surface(gmsh, spec.h)
+        mesh_cad_surface(gmsh, spec.h)
         tags, x, cells = _gmsh_triangles(gmsh)
         normals = _gmsh_node_normals(gmsh, tags) if spec.normal_source == "gmsh" else None
     if spec.kind == "perturbed-sphere":

@@ -22,7 +22,7 @@ from fluidsurf.solver import simulation as simulation_module
 from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
-from test_reduced_models import DEMO_SCENES
+from test_reduced_models import DEMO_SCENES, demo_overrides
 
 
 def interleaved_csr(simulation):
@@ -31,8 +31,8 @@ def interleaved_csr(simulation):
 
 
 @pytest.mark.parametrize("name", sorted(DEMO_SCENES))
-def test_fast_assembly_matches_the_block_assembly(name):
-    scene = load_scene(str(ROOT / "demos" / name), overrides=["surface.h=0.2"])
+def test_fast_assembly_matches_the_block_assembly(name, tmp_path):
+    scene = load_scene(str(ROOT / "demos" / name), overrides=demo_overrides(name, tmp_path))
     fast = Simulation(scene, MPI.COMM_SELF)
     blocks = Simulation(scene, MPI.COMM_SELF, cell_assembly=False)
     assert fast.cell_assembler is not None and blocks.cell_assembler is None

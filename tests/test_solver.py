@@ -219,12 +219,14 @@ def test_run_folder_holds_what_a_researcher_needs(tmp_path):
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("method", ["lagged-lu", "fieldsplit"])
-def test_one_and_two_ranks_agree(tmp_path, method):
+@pytest.mark.parametrize("method, mesh_motion", [("lagged-lu", "normal"),
+                                                 ("fieldsplit", "normal"), ("fieldsplit", "ale")])
+def test_one_and_two_ranks_agree(tmp_path, method, mesh_motion):
     scene = tmp_path / "scene.toml"
     scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.15\n[time]\ntau = 0.01\n'
                      't_end = 0.1\n[output]\nevery = 2\nplots = false\n'
-                     f'[solver]\nmethod = "{method}"\n')
+                     f'[solver]\nmethod = "{method}"\n'
+                     f'[numerics]\nmesh_motion = "{mesh_motion}"\n')
     results = {}
     for ranks in (1, 2):
         out = tmp_path / f"ranks{ranks}"

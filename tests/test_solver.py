@@ -338,10 +338,12 @@ def test_no_flow_dynamics_differ_markedly_from_the_full_model(Re):
     assert difference.max() > 0.3
 
 
-def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path):
+@pytest.mark.parametrize("mesh_motion", ["normal", "ale"])
+def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path, mesh_motion):
     scene = tmp_path / "scene.toml"
     scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.25\n[time]\ntau = 0.01\n'
-                     't_end = 0.06\n[output]\nevery = 3\nplots = false\n')
+                     't_end = 0.06\n[output]\nevery = 3\nplots = false\n'
+                     f'[numerics]\nmesh_motion = "{mesh_motion}"\n')
     straight, first, second = tmp_path / "straight", tmp_path / "first", tmp_path / "second"
     assert run_command([FLUIDSURF, "run", str(scene), "--out", str(straight), "--quiet"],
                        timeout=300).returncode == 0

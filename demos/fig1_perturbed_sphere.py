@@ -9,8 +9,10 @@ against E_N. Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.1).
     .venv/bin/python demos/fig1_perturbed_sphere.py [--quick] [--preset converged|paper]
         [--out DIR] [--t-end T]
 
-The paper's own preset blows up between t = 2 and 3 (method.md, finding 4), so
-`--preset paper` stops at t = 2 unless --t-end says otherwise.
+The paper's own preset blows up between t = 2 and 3 (method.md, finding 4), and its
+surface fails the surface checks before that (at t = 0.94 at the paper's h: the normal
+drifts past 20 deg). `--preset paper` runs to t = 2 unless --t-end says otherwise, and
+where the checks stop it the figure shows the energies up to there.
 """
 
 import pathlib
@@ -18,8 +20,9 @@ import pathlib
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.figures import columns, demo_parser, demo_scene, pyplot
+from fluidsurf.solver.figures import columns, demo_parser, demo_scene, pyplot, recorded_measures
 from fluidsurf.solver.run import run_scene
+from fluidsurf.solver.simulation import SimulationFailure
 
 HERE = pathlib.Path(__file__).resolve().parent
 
@@ -27,7 +30,15 @@ HERE = pathlib.Path(__file__).resolve().parent
 def main():
     args = demo_parser(__doc__).parse_args()
     scene, out = demo_scene(args, HERE / "perturbed_sphere.toml", "fig1")
-    rows = run_scene(scene, str(out), MPI.COMM_WORLD, overwrite=True)
+    try:
+        rows = run_scene(scene, str(out), MPI.COMM_WORLD, overwrite=True)
+    except SimulationFailure as failure:
+        if args.preset != "paper":
+            raise
+        # The printed scheme breaks down: the figure shows it up to the last good state.
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"fig1: the paper preset's run stopped: {failure}")
+        rows = recorded_measures(out)
     if MPI.COMM_WORLD.rank != 0:
         return
 

@@ -44,6 +44,15 @@ def demo_scene(args, scene_file: pathlib.Path, name: str, quick=QUICK_OVERRIDES,
     return load_scene(str(scene_file), overrides), out
 
 
+def recorded_measures(out: pathlib.Path) -> list[dict]:
+    """The rows a run wrote to out/measures.csv (numbers), e.g. of a run that failed."""
+    import csv
+
+    with open(pathlib.Path(out) / "measures.csv") as file:
+        return [{key: float(value) for key, value in row.items() if value not in ("", None)}
+                for row in csv.DictReader(file)]
+
+
 def columns(rows: list[dict]) -> dict[str, np.ndarray]:
     """Measure rows -> {column: array}."""
     return {key: np.array([row[key] for row in rows]) for key in rows[0]}

@@ -48,14 +48,15 @@ class Checks:
     Why these values, measured 2026-12-18 with `OPENBLAS_NUM_THREADS=1 fluidsurf run
     SCENE --out DIR --overwrite --quiet --set surface.h=H --set time.t_end=T --set
     output.every=1 --set checks.enabled=false [--set ...]` (every step's measures.csv
-    row; converged preset unless said; q = minimum quality, drift in degrees):
+    row; converged preset, normal-only mesh motion, unless said; q = minimum quality,
+    drift in degrees):
 
     healthy runs                                        min q   max drift  area / volume
     perturbed_sphere h = 0.1, t = 5 (t = 40: the same)  0.420   3.9        6.3e-5 / -
     perturbed_sphere h = 0.15, t = 5                    0.604   8.9        6.3e-5 / -
     perturbed_sphere h = 0.2, t = 5                     0.491   11.5       5.9e-5 / -
     killing h = 0.1 / 0.15, t = 5                       0.480   0.93 / 1.0 6.9e-7 / -
-    torus_evolving as shipped (h = 4.68e-2, t = 1)      0.223   4.5        4.2e-6 / -
+    torus_evolving h = 4.68e-2, t = 1                   0.223   4.5        4.2e-6 / -
     torus_evolving h = 0.1, t = 1                       0.22    11.7       -
     no_flow h = 0.1, t = 5 (area by the penalty alone)  0.445   3.8        4.3e-2 / -
     volume_constraint h = 0.15, t = 10, "penalty"       0.672   10.1       1.7e-4 / 5.3e-2
@@ -76,7 +77,7 @@ class Checks:
                                                                            KSP fails at 22.1
 
     So min_quality = 0.1 (below the 0.3 a good run keeps; the healthy runs stay above
-    0.41, the shipped torus demo at 0.22: q = 0.1 is a sliver with a 5 degree angle)
+    0.41, the torus at t = 1 at 0.22: q = 0.1 is a sliver with a 5 degree angle)
     stops the large step, and max_normal_drift_deg = 20 (healthy: below 9 at h <= 0.15,
     11.7 for the torus at h = 0.1 and t = 1) stops the paper preset where its sigma_S
     starts to grow again, well before its area runs away, and the torus where its

@@ -73,12 +73,14 @@ class TangentialMeshMotion:
         self.ksp = PETSc.KSP().create(comm)
         self.ksp.setOptionsPrefix("mesh_motion_")
         self.ksp.setType(PETSc.KSP.Type.CG)
-        # Block Jacobi (one block a rank) with incomplete Cholesky: the system is SPD
-        # like a vector Laplacian; GAMG's Chebyshev smoother made CG report an indefinite
-        # preconditioner on it.
+        # Block Jacobi (one block a rank) with incomplete Cholesky of fill level 2: the
+        # system is SPD like a vector Laplacian; docs/performance.md has the measured
+        # alternatives (GAMG's Chebyshev smoother made CG report an indefinite
+        # preconditioner on it).
         self.ksp.getPC().setType(PETSc.PC.Type.BJACOBI)
         options = PETSc.Options()
-        options["mesh_motion_sub_pc_type"] = "icc"
+        options.setValue("mesh_motion_sub_pc_type", "icc")
+        options.setValue("mesh_motion_sub_pc_factor_levels", 2)
         self.ksp.setTolerances(rtol=rtol, atol=0.0, max_it=500)
         self.ksp.setInitialGuessNonzero(True)
         self.ksp.setFromOptions()

@@ -3,7 +3,7 @@ refreshed at every step, so that they measure the preconditioner alone.
 
 In a timing run the lagged methods (fieldsplit's scalar LU, lagged-lu's LU) refresh by
 the cost rule, which reads measured wall times: two runs of the same preconditioner
-then show different iteration counts (docs/performance.md, session 8). Here every step
+then show different iteration counts (docs/performance.md, 2026-12-15 at 9e487da). Here every step
 factorises afresh, so the counts depend only on the matrices and the preconditioner,
 and compare ranks and `--set 'solver.petsc_options={...}'` variants directly. Prints
 one JSON object: the iterations of each step, their median, the problem size, ranks.

@@ -84,7 +84,7 @@ def main():
         if args.h2_over_tau:
             overrides.append(f"time.tau={h * h / args.h2_over_tau:.6g}")
         # Repeats alternate the rank counts at one size, so that each speed-up compares
-        # runs minutes apart (this VM's speed drifts by 15-30 % over minutes).
+        # runs minutes apart (the development machine's speed drifts by 15-30 % over minutes).
         for repeat in range(args.repeats):
             for ranks in args.ranks:
                 cost = run_step_cost(args.scene, h, ranks, args.steps, args.warmup,

@@ -9,7 +9,7 @@ against E_N. Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.1).
     .venv/bin/python demos/fig1_perturbed_sphere.py [--quick] [--preset converged|paper]
         [--out DIR] [--t-end T]
 
-The paper's own preset blows up between t = 2 and 3 (method.md, finding 4), and its
+The paper's own preset blows up between t = 2 and 3 (README, "Numerical presets"), and its
 surface fails the surface checks before that (at t = 0.94 at the paper's h: the normal
 drifts past 20 deg). `--preset paper` runs to t = 2 unless --t-end says otherwise, and
 where the checks stop it the figure shows the energies up to there.

@@ -1,6 +1,6 @@
 r"""The normal equation for V^m: paper (num3space), the row of test function alpha.
 
-Weak form (method.md, "The coupled linear system"), everything on S^m:
+Weak form, everything on S^m:
 
     ((V - V^(m-1))/tau, alpha) + 2 (v^(m-1) . grad V, alpha)           [inertia]
       - (w . grad V, alpha)                                             [ALE, mesh_motion = "ale"]
@@ -25,7 +25,7 @@ It is minus the L2 variation, with respect to the normal velocity V, of
     E = 1/(2 Be) int (H - H0)^2 dA,
 
 in this code's conventions (outward nu, H = tr B, unit sphere H = -2), where under the
-normal motion X' = V nu (method.md; forms/curvature.py)
+normal motion X' = V nu (forms/curvature.py)
 
     d_t H = Lap_S V + ||B||^2 V,        d_t dA = -H V dA.
 

@@ -21,8 +21,9 @@ P (grad v*) w (forms/normal_velocity.py derives the same term for V).
 
 For tangential fields (grad w, grad alpha) = (P grad w P, P grad alpha P) + (B w, B alpha):
 the Cartesian reading damps a Killing field like exp(-2t/Re) on the unit sphere
-(method.md, finding 3). The paper prints omega_t with a plus sign on the right; a
-penalty acts against (v* . nu), so it sits on the left with a plus.
+(tests/test_solver.py, test_cartesian_reading_damps_a_killing_field). The paper prints
+omega_t with a plus sign on the right; a penalty acts against (v* . nu), so it sits on
+the left with a plus.
 """
 
 from __future__ import annotations

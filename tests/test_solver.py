@@ -121,7 +121,7 @@ def test_killing_field_is_kept_on_a_fixed_sphere():
 
 def test_cartesian_reading_damps_a_killing_field():
     """The literal component reading: dE_T/dt = -(1/Re) int |B v|^2 = -(2/Re) E_T on the
-    unit sphere (B = -P), so E_T(1) / E_T(0) = exp(-2) (method.md, finding 3)."""
+    unit sphere (B = -P), so E_T(1) / E_T(0) = exp(-2)."""
     energy_loss, _ = fixed_sphere_killing_loss(0.1, "cartesian")
     assert 1 - energy_loss == pytest.approx(math.exp(-2.0), rel=0.05)
 

@@ -4,7 +4,7 @@ The unit sphere starts with the rigid rotation v = (-z, 0, x) = (-e_y) x X and V
 The flow flattens the sphere along the rotation axis y, the shape overshoots and
 oscillates. The figure shows the slice z = 0 (through the axis) of the geometry over t in [0, 10] (grey
 scale: time), the x and y extents against t, and sigma_S; the paper's EOC table for
-e = ||div_S v - V H|| is demos/convergence (issue "speed against error").
+e = ||div_S v - V H|| is made by demos/convergence.py.
 Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.2).
 
     .venv/bin/python demos/fig3_killing.py [--quick] [--preset converged|paper]

@@ -158,10 +158,7 @@ class SurfaceChecker:
                 np.einsum("ij,ij->i", normals, self._previous_normals) < 0)
         inverted = len(self._flipped_local)
         self._previous_normals = normals
-        mesh_normals = vertex_geometry.vertex_normals("angle")[: vertex_geometry.n_owned]
-        cosine = np.einsum("ij,ij->i", mesh_normals, simulation.normals[: vertex_geometry.n_owned])
-        drift = (float(np.degrees(np.arccos(np.clip(cosine.min(), -1.0, 1.0))))
-                 if len(cosine) else 0.0)
+        drift = vertex_geometry.normal_drift_deg(simulation.normals)  # global already
         quality = mesh.min_quality if mesh.n_cells else np.inf
         sums = np.array([mesh.area, mesh.volume, inverted], dtype=float)
         largest = np.array([-quality, drift])

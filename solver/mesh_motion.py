@@ -85,8 +85,7 @@ class TangentialMeshMotion:
         self.ksp.setInitialGuessNonzero(True)
         self.ksp.setFromOptions()
         self.ksp.setOperators(self.matrix)
-        self.iterations = 0          # CG iterations of the last solve
-        self.total_iterations = 0
+        self.iterations = 0  # CG iterations of the last solve
         self._last_tau = None
 
     def velocity(self, targets: np.ndarray, tau: float) -> np.ndarray:
@@ -116,7 +115,6 @@ class TangentialMeshMotion:
             raise SolverFailure(f"the tangential mesh motion's CG did not converge (reason "
                                 f"{reason}) after {self.ksp.getIterationNumber()} iterations")
         self.iterations = self.ksp.getIterationNumber()
-        self.total_iterations += self.iterations
         self._last_tau = tau
         solution = self._solution.array
         solution[:owned] = self.coordinates.array
@@ -129,9 +127,8 @@ class TangentialMeshMotion:
         # volume at second order in its length; an offset along the normals by the
         # same amount everywhere gives it back, so that the slide leaves the volume
         # (and so a volume constraint) as the normal motion made it.
-        targets_volume = self._global_volume(targets)
-        slid = targets + slide
-        area, slid_volume = self._global_area_and_volume(slid)
+        _, targets_volume = self._global_area_and_volume(targets)
+        area, slid_volume = self._global_area_and_volume(targets + slide)
         offset = (targets_volume - slid_volume) / area
         return (slide + offset * normals) / tau
 
@@ -139,10 +136,3 @@ class TangentialMeshMotion:
         local = geometry.measure_mesh(x, self.geometry.owned_cells)
         area, volume = self.geometry.comm.allreduce(np.array([local.area, local.volume]))
         return float(area), float(volume)
-
-    def _global_volume(self, x: np.ndarray) -> float:
-        return self._global_area_and_volume(x)[1]
-
-    def destroy(self) -> None:
-        for item in (self.ksp, self.matrix, self.rhs, self.coordinates):
-            item.destroy()

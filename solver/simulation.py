@@ -453,17 +453,13 @@ class Simulation:
         if self.numerics["normal"] == "evolved":
             np.copyto(self._previous_normals, self.normals)
             # grad_S V^(m-1) (and B^(m-1) w) live on S^(m-1): update nu before the move.
-            if self.ale:
-                self.geometry.update_normals_ale_inplace(
-                    self.normals, velocity, self.shape_operator.x.array[: 9 * n].reshape(-1, 9),
-                    mesh_velocity, tau)
-            else:
-                self.geometry.update_normals_inplace(self.normals, velocity, tau)
-            self.geometry.move_vertices(velocity, self._previous_normals, tau)
+            self.geometry.update_normals_inplace(
+                self.normals, velocity, tau,
+                self.shape_operator.x.array[: 9 * n].reshape(-1, 9) if self.ale else None,
+                mesh_velocity if self.ale else None)
+            self.geometry.move_vertices(velocity, self._previous_normals, tau, mesh_velocity)
         else:
-            self.geometry.move_vertices(velocity, self.normals, tau)
-        if slides:
-            self.geometry.move_vertices_tangentially(mesh_velocity, tau)
+            self.geometry.move_vertices(velocity, self.normals, tau, mesh_velocity)
         if self.ale:
             self.mesh_velocity.x.array[: 3 * n] = mesh_velocity.ravel()
         if self.numerics["normal"] != "evolved":
@@ -572,9 +568,7 @@ class Simulation:
         low, high = np.empty(3), np.empty(3)
         self.comm.Allreduce(x.min(axis=0) if len(x) else np.full(3, np.inf), low, op=MPI.MIN)
         self.comm.Allreduce(x.max(axis=0) if len(x) else np.full(3, -np.inf), high, op=MPI.MAX)
-        mesh_normals = self.geometry.vertex_normals("angle")
-        cosine = np.clip(np.sum(mesh_normals * self.normals, axis=1), -1.0, 1.0)
-        drift = self.geometry.max_norm(np.degrees(np.arccos(cosine)))
+        drift = self.geometry.normal_drift_deg(self.normals)
         # e = || div_S v - V H ||: div_S v of the P1 field recovered at the vertices
         # (lumped projection, as the scheme recovers grad V, grad p and B), so that e
         # measures the scheme and not the piecewise-constant div of P1 (forms/measures.py).

@@ -113,7 +113,9 @@ class VertexGeometry:
         self.refresh()
 
     def refresh(self) -> None:
-        """Recompute the lumped vertex masses after the mesh moved."""
+        """Recompute the lumped vertex masses after the mesh moved (and forget its
+        vertex normals)."""
+        self._angle_normals = None
         self.mass[:] = self._vertex_sum(
             self._sum_scalar, lambda out: geometry.accumulate_lumped_mass(
                 self.x, self.owned_cells, out))
@@ -150,12 +152,26 @@ class VertexGeometry:
         return (gradient_sum / self.mass[:, None]).reshape(-1, 3, 3)
 
     def vertex_normals(self, weighting: str = "angle") -> np.ndarray:
-        """Unit vertex normals of the triangulation, weighted by angle or area."""
+        """Unit vertex normals of the triangulation, weighted by angle or area (a copy).
+
+        The angle-weighted ones are kept until the mesh moves: a step's checks, the next
+        step's slide and the normal fit all ask for them on the same mesh.
+        """
+        if weighting == "angle" and self._angle_normals is not None:
+            return self._angle_normals.copy()
         normals = self._vertex_sum(
             self._sum_vector, lambda out: geometry.accumulate_vertex_normals(
                 self.x, self.owned_cells, weighting, out)).copy()
         geometry.normalize_rows_inplace(normals)
+        if weighting == "angle":
+            self._angle_normals = normals.copy()
         return normals
+
+    def normal_drift_deg(self, normals: np.ndarray) -> float:
+        """The largest angle (deg) between `normals` and the angle-weighted vertex normals
+        of the mesh, over all vertices (global)."""
+        cosine = np.clip(np.sum(self.vertex_normals("angle") * normals, axis=1), -1.0, 1.0)
+        return self.max_norm(np.degrees(np.arccos(cosine)))
 
     def fitted_normals(self, passes: int = 2) -> np.ndarray:
         """Vertex normals from a quadric fit over each vertex's 1-ring, O(h^2) accurate.
@@ -181,46 +197,34 @@ class VertexGeometry:
                 self.x, self.owned_cells, normals, out))
         return geometry.curvature_from_gradient(normals, gradient_sum, self.mass)
 
-    def move_vertices(self, normal_velocity: np.ndarray, normals: np.ndarray, tau: float):
-        """X <- X + tau V nu, written into the mesh geometry, then masses refreshed."""
-        if self.dofs_are_nodes:
-            geometry.move_vertices_inplace(self.mesh.geometry.x, normal_velocity, normals, tau)
-        else:
-            moved = self.x.copy()
-            geometry.move_vertices_inplace(moved, normal_velocity, normals, tau)
+    def move_vertices(self, normal_velocity: np.ndarray, normals: np.ndarray, tau: float,
+                      mesh_velocity: np.ndarray | None = None):
+        """X <- X + tau V nu (+ tau w, the tangential slide of the ALE motion), written into
+        the mesh geometry, then masses refreshed (once)."""
+        moved = self.mesh.geometry.x if self.dofs_are_nodes else self.x.copy()
+        geometry.move_vertices_inplace(moved, normal_velocity, normals, tau)
+        if mesh_velocity is not None:
+            geometry.move_vertices_tangentially_inplace(
+                moved, np.ascontiguousarray(mesh_velocity, dtype=np.float64), tau)
+        if not self.dofs_are_nodes:
             self.mesh.geometry.x[self.node_of_dof] = moved
         self.refresh()
 
     def update_normals_inplace(self, normals: np.ndarray, normal_velocity: np.ndarray,
-                               tau: float) -> None:
-        """nu <- normalise(nu - tau grad_S V), grad_S V recovered on the current mesh."""
+                               tau: float, shape_operator: np.ndarray | None = None,
+                               mesh_velocity: np.ndarray | None = None) -> None:
+        """nu <- normalise(nu - tau grad_S V), grad_S V recovered on the current mesh; with
+        a mesh_velocity w (and the shape operator B, n_local x 9) the update of vertices
+        that also slide, nu <- normalise(nu - tau (grad_S V + B w))."""
         normal_velocity = np.ascontiguousarray(normal_velocity, dtype=np.float64)
         gradient_sum = self._vertex_sum(
             self._sum_vector, lambda out: geometry.accumulate_scalar_gradient(
                 self.x, self.owned_cells, normal_velocity, out))
-        geometry.update_normals_inplace(normals, gradient_sum, self.mass, tau)
-
-    def move_vertices_tangentially(self, mesh_velocity: np.ndarray, tau: float):
-        """X <- X + tau w (the tangential part of the ALE motion), then masses refreshed."""
-        mesh_velocity = np.ascontiguousarray(mesh_velocity, dtype=np.float64)
-        if self.dofs_are_nodes:
-            geometry.move_vertices_tangentially_inplace(self.mesh.geometry.x, mesh_velocity, tau)
+        if mesh_velocity is None:
+            geometry.update_normals_inplace(normals, gradient_sum, self.mass, tau)
         else:
-            moved = self.x.copy()
-            geometry.move_vertices_tangentially_inplace(moved, mesh_velocity, tau)
-            self.mesh.geometry.x[self.node_of_dof] = moved
-        self.refresh()
-
-    def update_normals_ale_inplace(self, normals: np.ndarray, normal_velocity: np.ndarray,
-                                   shape_operator: np.ndarray, mesh_velocity: np.ndarray,
-                                   tau: float) -> None:
-        """nu <- normalise(nu - tau (grad_S V + B w)) for vertices sliding with w."""
-        normal_velocity = np.ascontiguousarray(normal_velocity, dtype=np.float64)
-        gradient_sum = self._vertex_sum(
-            self._sum_vector, lambda out: geometry.accumulate_scalar_gradient(
-                self.x, self.owned_cells, normal_velocity, out))
-        geometry.update_normals_ale_inplace(normals, gradient_sum, self.mass, shape_operator,
-                                            mesh_velocity, tau)
+            geometry.update_normals_ale_inplace(normals, gradient_sum, self.mass,
+                                                shape_operator, mesh_velocity, tau)
 
     # -- global measures -----------------------------------------------------------
 

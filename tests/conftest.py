@@ -48,3 +48,14 @@ def run_command(args, timeout=300, **kwargs) -> subprocess.CompletedProcess:
                               **kwargs)
     except subprocess.TimeoutExpired:
         pytest.fail(f"command hung for more than {timeout} s: {' '.join(map(str, args))}")
+
+
+def write_fused_spheres(path, h: float) -> None:
+    """demos/make_fused_spheres.py's peanut mesh at edge length h, written to path."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_fused_spheres",
+                                                  ROOT / "demos" / "make_fused_spheres.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.write_fused_spheres(str(path), h=h)

@@ -9,30 +9,16 @@ fused_spheres.toml) are these cases at the paper's resolution; README, "Hard cas
 
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
-from mpi4py import MPI
 
-from conftest import FLUIDSURF, ROOT, run_command
+from conftest import FLUIDSURF, ROOT, run_command, write_fused_spheres
+from test_solver import simulate
 
 ALE = {"mesh_motion": "ale", "normal": "mesh-fit"}
 NORMAL = {"mesh_motion": "normal", "normal": "evolved"}
-
-
-def simulate(data: dict, t_end: float, every: int = 10) -> dict:
-    """Measures rows of a Simulation stepped to t_end, as arrays by column."""
-    from fluidsurf.solver.scene import scene_from_dict
-    from fluidsurf.solver.simulation import Simulation
-
-    simulation = Simulation(scene_from_dict(data), MPI.COMM_SELF)
-    rows = [simulation.measures()]
-    while simulation.t < t_end - 1e-9:
-        simulation.step(min(simulation.tau, t_end - simulation.t))
-        if simulation.step_index % every == 0:
-            rows.append(simulation.measures())
-    rows.append(simulation.measures())
-    return {key: np.array([row[key] for row in rows]) for key in rows[0]}
 
 
 def fluidsurf_run(tmp_path, scene: str, *overrides, name="run"):
@@ -41,8 +27,6 @@ def fluidsurf_run(tmp_path, scene: str, *overrides, name="run"):
                           "--quiet", *[item for o in overrides for item in ("--set", o)]],
                          timeout=600)
     provenance = json.loads((out / "provenance.json").read_text())
-    import csv
-
     with open(out / "measures.csv") as file:
         rows = list(csv.DictReader(file))
     columns = {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
@@ -55,16 +39,16 @@ def fluidsurf_run(tmp_path, scene: str, *overrides, name="run"):
 def test_ale_and_normal_motion_agree_as_h_falls():
     """The paper's perturbed sphere through its first E_N peak (t <= 0.3, tau = 0.447 h^2):
     the largest differences of E_N and E_T between the two motions, relative to the
-    peak, measured 2026-12-18: 9.3 % and 3.7 % at h = 0.2, 7.8 % and 6.6 % at 0.14,
-    5.4 % and 4.1 % at 0.1, 2.7 % and 1.4 % at 0.07 (falling from h = 0.14 on)."""
+    peak, measured 2026-12-18: 9.3 % and 3.7 % at h = 0.2, 7.6 % and 6.2 % at 0.14,
+    5.4 % and 4.2 % at 0.1, 2.7 % and 1.4 % at 0.07 (falling from h = 0.14 on)."""
     differences = []
     for h in (0.14, 0.1):
         runs = [simulate({"surface": {"kind": "perturbed-sphere", "h": h, "r0": 0.4},
                           "numerics": numerics, "time": {"tau": 0.447 * h * h}},
-                         t_end=0.3, every=5) for numerics in (NORMAL, ALE)]
+                         t_end=0.3, every=1) for numerics in (NORMAL, ALE)]
         differences.append([np.max(np.abs(runs[1][key] - runs[0][key])) / np.max(runs[0][key])
                             for key in ("E_N", "E_T")])
-    print("relative differences (E_N, E_T) at h = 0.2, 0.1:", differences)
+    print("relative differences (E_N, E_T) at h = 0.14, 0.1:", differences)
     coarse, fine = np.array(differences)
     assert np.all(fine < 0.8 * coarse)
 
@@ -74,7 +58,7 @@ def test_ale_conserves_the_area_the_volume_and_the_angular_momentum():
     multiplier (t <= 1): the area, the volume and |L| against the normal-only motion."""
     killing = [simulate({"surface": {"kind": "sphere", "h": 0.14},
                          "initial": {"velocity": "killing"}, "numerics": numerics,
-                         "time": {"tau": 4.9e-3}}, t_end=1.0, every=20)
+                         "time": {"tau": 4.9e-3}}, t_end=1.0, every=4)
                for numerics in (NORMAL, ALE)]
     momentum = [np.sqrt(run["L_x"] ** 2 + run["L_y"] ** 2 + run["L_z"] ** 2) for run in killing]
     losses = [abs(m[-1] / m[0] - 1) for m in momentum]
@@ -82,7 +66,7 @@ def test_ale_conserves_the_area_the_volume_and_the_angular_momentum():
     oblate = [simulate({"surface": {"kind": "ellipsoid", "h": 0.14, "a": 1.0, "b": 1.0,
                                     "c": 0.5},
                         "model": {"volume": "multiplier"}, "numerics": numerics,
-                        "time": {"tau": 4.9e-3}}, t_end=1.0, every=20)
+                        "time": {"tau": 4.9e-3}}, t_end=1.0, every=4)
               for numerics in (NORMAL, ALE)]
     volume_errors = [np.max(np.abs(run["volume"] / run["volume"][0] - 1)) for run in oblate]
     print("|L| losses", losses, "area errors", area_errors, "volume errors", volume_errors)
@@ -135,14 +119,8 @@ def test_a_large_deformation_runs_with_ale(tmp_path):
 def test_a_non_convex_gmsh_file_runs_with_ale(tmp_path):
     """Two fused spheres written by demos/make_fused_spheres.py at h = 0.15, read back from
     the .msh file, relax with their area held."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("make_fused_spheres",
-                                                  ROOT / "demos" / "make_fused_spheres.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
     mesh = tmp_path / "fused_spheres.msh"
-    module.write_fused_spheres(str(mesh), h=0.15)
+    write_fused_spheres(mesh, h=0.15)
     result, provenance, rows = fluidsurf_run(
         tmp_path, "fused_spheres.toml", f'surface.path="{mesh}"', "time.t_end=0.5",
         "output.every=10")

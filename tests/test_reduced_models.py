@@ -11,7 +11,7 @@ import math
 import pytest
 from mpi4py import MPI
 
-from conftest import ROOT
+from conftest import ROOT, write_fused_spheres
 from fluidsurf.solver.run import run_scene
 from fluidsurf.solver.scene import load_scene
 
@@ -48,14 +48,8 @@ def demo_overrides(name: str, tmp_path) -> list[str]:
     overrides = [f"surface.h={h}", f"time.t_end={2 * scene.time.tau}", "output.every=1",
                  "output.plots=false"]
     if scene.surface.kind == "file":
-        import importlib.util
-
-        spec = importlib.util.spec_from_file_location("make_fused_spheres",
-                                                      ROOT / "demos" / "make_fused_spheres.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
         mesh = tmp_path / "surface.msh"
-        module.write_fused_spheres(str(mesh), h=h)
+        write_fused_spheres(mesh, h=h)
         overrides.append(f'surface.path="{mesh}"')
     return overrides
 UNKNOWNS_PER_VERTEX = {"V": 1, "v": 3, "p": 1, "H": 1}

@@ -2,44 +2,77 @@
 
     [surface]    kind, h, shape parameters or path, normals      (SurfaceSpec)
     [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
+                 (three formulas of x, y, z, checked by solver/formula.py: never eval'd)
     [model]      Re, Be, omega_t, omega_a, surface, flow, bending, H0, volume, omega_v
     [numerics]   preset = "converged" | "paper", then any single choice overridden
-    [time]       tau, t_end, adaptive, tolerance, tau_min, tau_max
-    [output]     every, pvd_every, plots, checkpoint
+    [time]       tau, t_end, adaptive, tolerance, tau_min, tau_max, max_steps
+    [output]     every, pvd_every, plots, checkpoint, max_frames
     [solver]     method, rtol, refactor_iterations, petsc_options
     [checks]     enabled, min_quality, max_normal_drift_deg, max_area_error,
                  max_volume_error, warn_fraction   (solver/checks.py: a run whose surface
                  breaks down stops with status "failed")
 
-Unknown sections and keys, wrong types and out-of-range values raise InputError
-naming the file, the key, the value and what is allowed, before any mesh is built.
-`--set section.key=value` overrides are applied first (values parsed as TOML).
-Combinations of [model] keys that contradict each other (listed in
-`check_model_conflicts`) raise InputError naming both keys.
+Unknown sections and keys, wrong types, out-of-range values and non-finite floats
+(TOML reads inf and nan: every float key, [surface] and [initial] axis included, must
+be a finite number) raise InputError naming the file, the key, the value and what is
+allowed, before any mesh is built. `--set section.key=value` overrides are applied
+first (values parsed as TOML); an error about a key that an override set names the
+override (`--set 'section.key=value'`) instead of the file. Combinations of [model]
+keys that contradict each other (listed in `check_model_conflicts`) raise InputError
+naming both keys. A run that would take more than [time] max_steps steps or write more
+than [output] max_frames measures rows or surface frames is refused as well
+(`step_count`, `frame_counts`). Nothing read from a scene reaches eval, exec, pickle
+or a shell: formulas are checked syntax trees (solver/formula.py), and a [solver]
+petsc_options value that would make petsc4py import and call a Python object must be
+one of PETSC_PYTHON_TYPES.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import fractions
 import math
 import pathlib
+import re
+import sys
 import tomllib
 import types
 import typing
 
 from fluidsurf.solver.checks import Checks
 from fluidsurf.solver.errors import InputError
+from fluidsurf.solver.formula import Formula, parse_formula
 from fluidsurf.solver.surfaces import SurfaceSpec
 
 
 @dataclasses.dataclass(frozen=True)
 class Initial:
-    """Initial velocity: V = 0, p = 0, and v from the choice below (made tangential)."""
+    """Initial velocity: V = 0, p = 0, and v from the choice below (made tangential).
+
+    Attributes:
+        velocity: "zero", "killing" (v = angular_velocity * axis x X) or "formula".
+        axis: the rotation axis of "killing", three finite numbers, not all zero.
+        angular_velocity: of "killing".
+        formula: with "formula", the three components of v as formulas of the vertex
+            coordinates x, y, z (solver/formula.py, checked when the scene is loaded,
+            evaluated without eval): numbers, x, y, z, pi, e, + - * / ** %, comparisons
+            (< <= > >= == != give 1 or 0), and the functions sin cos tan arcsin arccos
+            arctan sinh cosh tanh exp log sqrt abs, arctan2(a, b), minimum(a, b),
+            maximum(a, b), where(c, a, b). A rotation about z: formula = ["-y", "x", "0"].
+    """
 
     velocity: str = "zero"                     # zero | killing | formula
     axis: tuple = (0.0, -1.0, 0.0)             # killing: v = angular_velocity * axis x X
     angular_velocity: float = 1.0
-    formula: tuple = ("0", "0", "0")           # numpy expressions in x, y, z
+    formula: tuple = ("0", "0", "0")           # formulas of x, y, z (solver/formula.py)
+
+    def formulas(self) -> tuple[Formula, Formula, Formula]:
+        """The three formulas, checked (keys "[initial] formula[0]" ... in messages).
+
+        `formula.evaluate(x, y, z)` gives a component at the vertices.
+        """
+        return tuple(parse_formula(text, f"[initial] formula[{i}]")
+                     for i, text in enumerate(self.formula))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,6 +167,9 @@ class Time:
 
     adaptive: choose each step so that the estimated local error of (V, v) stays near
         `tolerance` relative to the velocity, within [tau_min, tau_max].
+    max_steps: the most steps a run may take. A fixed-step scene that needs more
+        (`step_count`), or an adaptive one whose initial tau would, is refused when it
+        is loaded; an adaptive run that passes it is stopped. Raise it to run more.
     """
 
     tau: float = 4.9e-3
@@ -142,14 +178,24 @@ class Time:
     tolerance: float = 1e-2
     tau_min: float = 1e-6
     tau_max: float = 0.1
+    max_steps: int = 1_000_000
 
 
 @dataclasses.dataclass(frozen=True)
 class Output:
+    """What a run writes.
+
+    max_frames: the most measures.csv rows, and the most surface.pvd frames, a run may
+        write (`frame_counts`: one at the start, one every `every` (`pvd_every`) steps
+        and one at the end); a scene that would write more is refused when it is
+        loaded. Raise it (or every / pvd_every) to write more.
+    """
+
     every: int = 10          # measures.csv row every N steps
     pvd_every: int = 0       # surface.pvd frame every N steps (0: at `every`)
     plots: bool = True
     checkpoint: bool = True  # last good state (state.npz) at every output step
+    max_frames: int = 2000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,8 +251,9 @@ class Scene:
 
         On a fixed surface there is no normal equation, so neither area term exists
         (area_penalty and area_correction resolve to false), and nothing deforms the
-        mesh (mesh_motion resolves to "normal", which there means no motion). Without bending there is
-        no bending discretisation to choose: the "bending" entry is left out.
+        mesh (mesh_motion resolves to "normal", which there means no motion). Without
+        bending there is no bending discretisation to choose: the "bending" entry is left
+        out.
         """
         choices = dict(PRESETS[self.numerics.preset])
         if self.model.flow == "none":
@@ -235,11 +282,11 @@ class Scene:
 SECTIONS = {"surface": SurfaceSpec, "initial": Initial, "model": Model, "numerics": Numerics,
             "time": Time, "output": Output, "solver": Solver, "checks": Checks}
 
-# (condition, allowed) per key; conditions see the value only.
+# (condition, allowed) per key; conditions see the value only. Every float key is
+# also checked to be finite (`_coerce`), before its range.
 RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("initial", "velocity"): (lambda v: v in ("zero", "killing", "formula"),
                               "zero | killing | formula"),
-    ("initial", "angular_velocity"): (math.isfinite, "a finite number"),
     ("model", "Re"): (lambda v: v > 0, "Re > 0"),
     ("model", "Be"): (lambda v: v > 0, "Be > 0"),
     ("model", "omega_t"): (lambda v: v >= 0, "omega_t >= 0"),
@@ -250,7 +297,6 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("model", "surface"): (lambda v: v in ("evolving", "fixed"), "evolving | fixed"),
     ("model", "flow"): (lambda v: v in ("navier-stokes", "stokes", "none"),
                         "navier-stokes | stokes | none"),
-    ("model", "H0"): (math.isfinite, "a finite number"),
     ("numerics", "preset"): (lambda v: v in PRESETS, "converged | paper"),
     ("numerics", "D"): (lambda v: v >= 0, "D >= 0"),
     ("numerics", "bending"): (lambda v: v in ("implicit", "explicit"), "implicit | explicit"),
@@ -269,8 +315,10 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("time", "tolerance"): (lambda v: 0 < v < 1, "0 < tolerance < 1"),
     ("time", "tau_min"): (lambda v: v > 0, "tau_min > 0"),
     ("time", "tau_max"): (lambda v: v > 0, "tau_max > 0"),
+    ("time", "max_steps"): (lambda v: v >= 1, "max_steps >= 1"),
     ("output", "every"): (lambda v: v >= 1, "every >= 1"),
     ("output", "pvd_every"): (lambda v: v >= 0, "pvd_every >= 0"),
+    ("output", "max_frames"): (lambda v: v >= 1, "max_frames >= 1"),
     ("solver", "method"): (lambda v: v in ("direct", "lagged-lu", "fieldsplit", "petsc"),
                            "direct | lagged-lu | fieldsplit | petsc"),
     ("solver", "rtol"): (lambda v: 0 < v < 1, "0 < rtol < 1"),
@@ -290,14 +338,20 @@ def _type_of(cls, name):
 
 
 def _coerce(source: str, section: str, key: str, value, annotation):
-    """Check a TOML value against the dataclass field's type."""
+    """Check a TOML value against the dataclass field's type (a float must be finite)."""
     where = f"{source}: [{section}] {key} = {value!r}"
     is_union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
     allowed = typing.get_args(annotation) if is_union else (annotation,)
-    allowed = [a for a in allowed if a is not type(None)]
+    allowed = [a for a in allowed if a not in (types.NoneType,)]
     for kind in allowed:
         if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
+            try:
+                value = float(value)
+            except OverflowError:  # an integer beyond the float range
+                value = math.copysign(math.inf, value)
+            if not math.isfinite(value):
+                raise InputError(f"{where} is out of range: allowed a finite number")
+            return value
         if kind is int and isinstance(value, int) and not isinstance(value, bool):
             return value
         if kind is bool and isinstance(value, bool):
@@ -312,35 +366,157 @@ def _coerce(source: str, section: str, key: str, value, annotation):
     raise InputError(f"{where} has the wrong type: expected {names}")
 
 
-def _section(source: str, name: str, table: dict):
+def _blame(source: str, overrides: dict, *keys: tuple[str, str]) -> str:
+    """Where the values of `keys` ((section, key) pairs) came from, for a message: the
+    scene file, the --set overrides that set them, or the file with those overrides."""
+    texts = [overrides[key] for key in dict.fromkeys(keys) if key in overrides]
+    if not texts:
+        return source
+    sets = ", ".join(f"--set {text!r}" for text in texts)
+    return sets if len(texts) == len(set(keys)) else f"{source} with {sets}"
+
+
+def _check_initial(source: str, values: dict, overrides: dict) -> None:
+    """[initial] axis: three finite numbers, not all zero; formula: three checked formulas."""
+    for key, length in (("axis", 3), ("formula", 3)):
+        if key in values and len(values[key]) != length:
+            raise InputError(f"{_blame(source, overrides, ('initial', key))}: [initial] {key} "
+                             f"needs {length} entries, got {len(values[key])}")
+    if "axis" in values:
+        where = f"{_blame(source, overrides, ('initial', 'axis'))}: [initial] axis = " \
+                f"{list(values['axis'])!r}"
+        for i, entry in enumerate(values["axis"]):
+            if isinstance(entry, bool) or not isinstance(entry, (int, float)):
+                raise InputError(f"{where}: entry {i} = {entry!r} has the wrong type: "
+                                 "expected a number")
+            if not math.isfinite(entry):
+                raise InputError(f"{where}: entry {i} = {entry!r} is out of range: allowed "
+                                 "a finite number")
+        values["axis"] = tuple(float(a) for a in values["axis"])
+        if not any(values["axis"]):
+            raise InputError(f"{where} is zero")
+    if "formula" in values:
+        for i, text in enumerate(values["formula"]):
+            try:
+                parse_formula(text, f"[initial] formula[{i}]")
+            except InputError as error:
+                raise InputError(f"{_blame(source, overrides, ('initial', 'formula'))}: "
+                                 f"{error}") from None
+
+
+#: The Python objects a [solver] petsc_options value may name (petsc4py imports the
+#: module an option such as pc_python_type names and calls the object: any other value
+#: would run code from a scene file).
+PETSC_PYTHON_TYPES = ("fluidsurf.solver.block_lu.VertexBlockLU",)
+
+
+def _check_petsc_options(where: str, options: dict) -> None:
+    """Refuse petsc_options that name a Python object outside PETSC_PYTHON_TYPES."""
+    for key, value in options.items():
+        if "python" in str(key).lower() and value not in PETSC_PYTHON_TYPES:
+            raise InputError(
+                f"{where}: [solver] petsc_options.{key} = {value!r} is not allowed: petsc4py "
+                "imports and calls the Python object such an option names; allowed: "
+                + " | ".join(PETSC_PYTHON_TYPES))
+
+
+def _section(source: str, name: str, table: dict, overrides: dict | None = None):
+    """One section's dataclass from its table. overrides: {(section, key): --set text}
+    for the keys a --set gave, which its messages name instead of the file."""
+    overrides = overrides or {}
     cls = SECTIONS[name]
     fields = {f.name for f in dataclasses.fields(cls)}
     values = {}
     for key, value in table.items():
+        where = _blame(source, overrides, (name, key))
         if key not in fields:
-            raise InputError(f"{source}: unknown key [{name}] {key}; allowed keys: "
+            raise InputError(f"{where}: unknown key [{name}] {key}; allowed keys: "
                              + ", ".join(sorted(fields)))
-        value = _coerce(source, name, key, value, _type_of(cls, key))
+        value = _coerce(where, name, key, value, _type_of(cls, key))
         check = RANGES.get((name, key))
         if check is not None and not check[0](value):
-            raise InputError(f"{source}: [{name}] {key} = {value!r} is out of range: "
+            raise InputError(f"{where}: [{name}] {key} = {value!r} is out of range: "
                              f"allowed {check[1]}")
         values[key] = value
     if name == "initial":
-        for key, length in (("axis", 3), ("formula", 3)):
-            if key in values and len(values[key]) != length:
-                raise InputError(f"{source}: [initial] {key} needs {length} entries, got "
-                                 f"{len(values[key])}")
-        if "axis" in values:
-            values["axis"] = tuple(float(a) for a in values["axis"])
-            if not any(values["axis"]):
-                raise InputError(f"{source}: [initial] axis = {list(values['axis'])} is zero")
+        _check_initial(source, values, overrides)
+    if name == "solver" and "petsc_options" in values:
+        _check_petsc_options(_blame(source, overrides, ("solver", "petsc_options")),
+                             values["petsc_options"])
     if name == "surface":
         try:
             return SurfaceSpec(**values)
         except InputError as error:
-            raise InputError(f"{source}: [{error}".replace("[surface.", "[surface] ", 1)) from None
+            # "surface.KEY = ..." names the key; other surface keys from --set may be
+            # the other half of a condition between keys (0 < r < R).
+            named = re.match(r"surface\.(\w+) ", str(error))
+            keys = [("surface", named.group(1))] if named else []
+            keys += [key for key in overrides if key[0] == "surface" and key not in keys]
+            raise InputError(f"{_blame(source, overrides, *keys)}: [{error}".replace(
+                "[surface.", "[surface] ", 1)) from None
     return cls(**values)
+
+
+def step_count(time: Time) -> int:
+    """The number of steps of tau to t_end, the last one shortened to land on t_end.
+
+    ceil(t_end / tau), except that a last step shorter than 1e-9 tau is dropped (the one
+    before it lengthened by as much), so that rounding does not add a step: t_end = 200
+    tau computed as 200.00000000000003 tau takes 200 steps, 0.1 / 4.9e-3 = 20.4 takes 21.
+    Past about 4e6 steps the rounding of t_end / tau (a few units in its last place) can
+    exceed 1e-9, and the tolerance grows with it (8 units in the last place, at most half
+    a step). For an adaptive scene: the count at its initial tau.
+    """
+    ratio = time.t_end / time.tau
+    if math.isinf(ratio):  # beyond the float range: the exact quotient
+        return math.ceil(fractions.Fraction(time.t_end) / fractions.Fraction(time.tau))
+    return max(1, math.ceil(ratio - min(0.5, max(1e-9, 8 * sys.float_info.epsilon * ratio))))
+
+
+def frame_counts(time: Time, output: Output) -> tuple[int, int]:
+    """(measures rows, surface frames) a run of `step_count(time)` steps writes at most:
+    one at the start, one every `every` (surface: `pvd_every`, 0 meaning `every`) steps,
+    and one at the last step."""
+    steps = step_count(time)
+    every = output.every
+    pvd_every = output.pvd_every or every
+    return 1 + -(-steps // every), 1 + -(-steps // pvd_every)
+
+
+def _count(number: int) -> str:
+    return str(number) if number < 10**15 else f"about 10^{len(str(number)) - 1}"
+
+
+def check_budget(time: Time, output: Output, source: str = "<scene>",
+                 overrides: dict | None = None) -> None:
+    """Refuse a run that would take more than [time] max_steps steps or write more than
+    [output] max_frames measures rows or surface frames (`step_count`, `frame_counts`;
+    for adaptive stepping, counted at its initial tau). overrides as in `_section`."""
+    overrides = overrides or {}
+    steps = step_count(time)
+    timing = ("time", "t_end"), ("time", "tau")
+    stepping = ("adaptive steps starting at" if time.adaptive else "steps of")
+    at = " at that tau" if time.adaptive else ""
+    if steps > time.max_steps:
+        where = _blame(source, overrides, *timing, ("time", "max_steps"))
+        raise InputError(
+            f"{where}: [time] t_end = {time.t_end!r} in {stepping} tau = {time.tau!r} takes "
+            f"{_count(steps)} steps{at}, more than [time] max_steps = {time.max_steps}: "
+            "raise tau, or set [time] max_steps (or --set "
+            f"time.max_steps={steps if steps < 10**15 else 'N'}) to run them")
+    rows, frames = frame_counts(time, output)
+    # pvd_every = 0 writes the rows' frames: the first check covers it.
+    for count, key, what in ((rows, "every", "measures.csv rows"),
+                             (frames, "pvd_every", "surface.pvd frames")):
+        if count > output.max_frames:
+            where = _blame(source, overrides, *timing, ("output", key), ("output", "max_frames"))
+            every = getattr(output, key)
+            raise InputError(
+                f"{where}: [output] {key} = {every} writes {_count(count)} {what}{at} "
+                f"({_count(steps)} {stepping} tau = {time.tau!r} to t_end = {time.t_end!r}: "
+                f"one at the start, one every {every} steps, one at the end), more than "
+                f"[output] max_frames = {output.max_frames}: raise {key}, or set [output] "
+                f"max_frames (or --set output.max_frames={count})")
 
 
 def parse_override(text: str) -> tuple[str, str, object]:
@@ -353,22 +529,30 @@ def parse_override(text: str) -> tuple[str, str, object]:
         value = tomllib.loads(f"value = {raw.strip()}")["value"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
-    return section, key.strip(), value
+    return section.strip(), key.strip(), value
 
 
 def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
-    """Validate a scene given as nested dicts (a parsed TOML file)."""
+    """Validate a scene given as nested dicts (a parsed TOML file).
+
+    overrides: "section.key=value" texts (--set), applied before validation; an error
+    about a key one of them set names it instead of `source`.
+    """
     data = {name: dict(table) if isinstance(table, dict) else table
             for name, table in data.items()}
+    given = {}  # (section, key) -> the --set text that gave its value
     for text in overrides:
         section, key, value = parse_override(text)
         data.setdefault(section, {})
         if not isinstance(data[section], dict):
             raise InputError(f"--set {text!r}: {section} is not a section")
         data[section][key] = value
+        given[(section, key)] = text.strip()
     for name, table in data.items():
         if name not in SECTIONS:
-            raise InputError(f"{source}: unknown section [{name}]; allowed: "
+            where = _blame(source, given, *[(name, key) for key in table]) \
+                if isinstance(table, dict) and table else source
+            raise InputError(f"{where}: unknown section [{name}]; allowed: "
                              + ", ".join(SECTIONS))
         if not isinstance(table, dict):
             raise InputError(f"{source}: {name} must be a section [{name}], got {table!r}")
@@ -376,18 +560,23 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
         path = pathlib.Path(data["surface"]["path"])
         if not path.is_absolute():
             data["surface"]["path"] = str((pathlib.Path(source).parent / path).resolve())
-    sections = {name: _section(source, name, data.get(name, {})) for name in SECTIONS}
+    sections = {name: _section(source, name, data.get(name, {}), given) for name in SECTIONS}
     timing = sections["time"]
     if timing.adaptive and not timing.tau_min <= timing.tau <= timing.tau_max:
-        raise InputError(f"{source}: [time] adaptive stepping starts at tau = {timing.tau!r}, "
+        where = _blame(source, given, *[("time", key) for key in
+                                        ("adaptive", "tau", "tau_min", "tau_max")])
+        raise InputError(f"{where}: [time] adaptive stepping starts at tau = {timing.tau!r}, "
                          f"outside [tau_min, tau_max] = [{timing.tau_min!r}, {timing.tau_max!r}]")
+    check_budget(timing, sections["output"], source, given)
     explicit = {(name, key) for name, table in data.items() for key in table}
-    model = check_model_conflicts(sections["model"], sections["numerics"], explicit, source)
+    model = check_model_conflicts(sections["model"], sections["numerics"], explicit, source,
+                                  given)
     if sections["solver"].method is None:
         sections["solver"] = dataclasses.replace(
             sections["solver"], method="lagged-lu" if model.flow == "none" else "fieldsplit")
     if sections["solver"].method == "fieldsplit" and model.flow == "none":
-        raise InputError(f'{source}: [solver] method = "fieldsplit" with [model] flow = '
+        where = _blame(source, given, ("solver", "method"), ("model", "flow"))
+        raise InputError(f'{where}: [solver] method = "fieldsplit" with [model] flow = '
                          '"none": the split separates the tangential velocity from the '
                          'scalar fields, and this scene has no tangential velocity; use '
                          '"lagged-lu"')
@@ -395,10 +584,11 @@ def scene_from_dict(data: dict, source: str = "<scene>", overrides=()) -> Scene:
 
 
 def check_model_conflicts(model: Model, numerics: Numerics, explicit: set,
-                          source: str = "<scene>") -> Model:
+                          source: str = "<scene>", overrides: dict | None = None) -> Model:
     """Reject contradictory [model] combinations; return the model with bending resolved.
 
-    explicit: the (section, key) pairs the scene set itself (file or --set). The
+    explicit: the (section, key) pairs the scene set itself (file or --set). overrides:
+    {(section, key): --set text} of those a --set gave, named in the message. The
     conflicts, each an InputError naming the keys:
 
     - surface = "fixed" (no normal equation, V = 0) with flow = "none" (nothing left
@@ -410,41 +600,48 @@ def check_model_conflicts(model: Model, numerics: Numerics, explicit: set,
       (nothing would move the surface) or with [numerics] bending set (no bending
       force to discretise).
     """
-    def conflict(message):
-        raise InputError(f"{source}: [model] {message}")
+    def conflict(message, *keys):
+        where = _blame(source, overrides or {},
+                       *[key if isinstance(key, tuple) else ("model", key) for key in keys])
+        raise InputError(f"{where}: [model] {message}")
 
     if model.surface == "fixed":
         if model.flow == "none":
-            conflict('surface = "fixed" with flow = "none" leaves nothing to solve (no V, no v)')
+            conflict('surface = "fixed" with flow = "none" leaves nothing to solve (no V, no v)',
+                     "surface", "flow")
         if model.bending:
             conflict('surface = "fixed" with bending = true: a fixed surface has no normal '
-                     "equation for the bending force to act in")
+                     "equation for the bending force to act in", "surface", "bending")
         if model.H0 != 0:
             conflict(f'surface = "fixed" with H0 = {model.H0!r}: the spontaneous curvature '
-                     "acts through the bending force, which a fixed surface does not have")
+                     "acts through the bending force, which a fixed surface does not have",
+                     "surface", "H0")
         if ("model", "omega_a") in explicit:
             conflict(f'surface = "fixed" with omega_a = {model.omega_a!r}: the area penalty '
-                     "acts in the normal equation, which a fixed surface does not have")
+                     "acts in the normal equation, which a fixed surface does not have",
+                     "surface", "omega_a")
         for key in ("area_penalty", "area_correction"):
             if getattr(numerics, key):
                 conflict(f'surface = "fixed" with [numerics] {key} = true: the area terms act '
-                         "through the normal equation, which a fixed surface does not have")
+                         "through the normal equation, which a fixed surface does not have",
+                         "surface", ("numerics", key))
         if model.volume != "free":
             conflict(f'surface = "fixed" with volume = "{model.volume}": a fixed surface '
-                     'keeps its volume by itself; use volume = "free"')
+                     'keeps its volume by itself; use volume = "free"', "surface", "volume")
         if ("numerics", "bending") in explicit:
             conflict('surface = "fixed" with [numerics] bending set: a fixed surface has no '
-                     "bending force to discretise")
+                     "bending force to discretise", "surface", ("numerics", "bending"))
     model = dataclasses.replace(model, bending=model.has_bending)
     if not model.bending:
         if model.H0 != 0:
             conflict(f"bending = false with H0 = {model.H0!r}: the spontaneous curvature "
-                     "lives in the bending energy")
+                     "lives in the bending energy", "bending", "H0")
         if model.flow == "none":
-            conflict('bending = false with flow = "none": nothing would move the surface')
+            conflict('bending = false with flow = "none": nothing would move the surface',
+                     "bending", "flow")
         if ("numerics", "bending") in explicit:
             conflict("bending = false with [numerics] bending set: there is no bending force "
-                     "to discretise")
+                     "to discretise", "bending", ("numerics", "bending"))
     return model
 
 

@@ -1,9 +1,17 @@
 """Scene files: validation names the file, key, value and allowed range; presets resolve."""
 
+import dataclasses
+import math
+import pathlib
+import typing
+
 import pytest
 
 from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.scene import PRESETS, load_scene, scene_from_dict
+from fluidsurf.solver.scene import (PRESETS, SECTIONS, Output, Time, frame_counts, load_scene,
+                                    scene_from_dict, step_count)
+
+DEMOS = pathlib.Path(__file__).resolve().parent.parent / "demos"
 
 PAPER_SHAPE = """
 [surface]
@@ -54,7 +62,8 @@ def test_single_choices_override_the_preset():
     ({"initial": {"velocity": "spin"}}, ["[initial] velocity", "zero | killing | formula"]),
     ({"initial": {"axis": [0, 0]}}, ["axis needs 3 entries"]),
     ({"output": {"every": 0}}, ["[output] every = 0", "every >= 1"]),
-    ({"solver": {"method": "magic"}}, ["[solver] method", "direct | lagged-lu | fieldsplit | petsc"]),
+    ({"solver": {"method": "magic"}},
+     ["[solver] method", "direct | lagged-lu | fieldsplit | petsc"]),
     ({"model": {"surface": "frozen"}}, ["[model] surface", "evolving | fixed"]),
 ])
 def test_bad_values_name_key_value_and_range(data, words):
@@ -167,3 +176,224 @@ def test_the_scene_as_run_loads_again(tmp_path, data):
     again = load_scene(str(path))
     assert again.model == scene.model
     assert again.resolved_numerics() == scene.resolved_numerics()
+
+
+# -- non-finite values ------------------------------------------------------------------
+
+
+def _float_keys():
+    """Every float key of every section (float or float | None), from the dataclasses."""
+    keys = []
+    for section, cls in SECTIONS.items():
+        hints = typing.get_type_hints(cls)
+        for field in dataclasses.fields(cls):
+            kind = hints[field.name]
+            if kind is float or float in typing.get_args(kind):
+                keys.append((section, field.name))
+    return keys
+
+
+FLOAT_KEYS = _float_keys()
+
+
+def test_the_float_keys_are_found():
+    for key in [("surface", "h"), ("initial", "angular_velocity"), ("model", "omega_t"),
+                ("numerics", "D"), ("time", "tau"), ("time", "t_end"), ("solver", "rtol"),
+                ("checks", "min_quality")]:
+        assert key in FLOAT_KEYS
+
+
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan], ids=["inf", "-inf", "nan"])
+@pytest.mark.parametrize("section, key", FLOAT_KEYS, ids=[f"{s}.{k}" for s, k in FLOAT_KEYS])
+def test_every_float_key_refuses_non_finite_values(section, key, value):
+    with pytest.raises(InputError) as error:
+        scene_from_dict({section: {key: value}}, "bad.toml")
+    assert str(error.value) == (f"bad.toml: [{section}] {key} = {value!r} is out of range: "
+                                "allowed a finite number")
+
+
+@pytest.mark.parametrize("axis, words", [
+    ([math.inf, 0, 0], ["[initial] axis = [inf, 0, 0]", "entry 0 = inf", "a finite number"]),
+    ([0, math.nan, 1], ["[initial] axis = [0, nan, 1]", "entry 1 = nan", "a finite number"]),
+    (["x", 0, 0], ["entry 0 = 'x'", "wrong type: expected a number"]),
+    ([0, True, 0], ["entry 1 = True", "wrong type: expected a number"]),
+    ([0, 0, 0], ["[initial] axis = [0, 0, 0] is zero"]),
+])
+def test_axis_entries_are_finite_numbers(axis, words):
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"initial": {"axis": axis}}, "bad.toml")
+    message = str(error.value)
+    assert message.startswith("bad.toml: "), message
+    for word in words:
+        assert word in message, message
+
+
+# -- step and frame budgets -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("t_end, tau, steps", [
+    (0.1, 4.9e-3, 21), (1.0, 0.01, 100), (10.0, 4.9e-3, 2041), (0.5, 1.0, 1), (1.0, 0.3, 4),
+    (200.0000000001, 1.0, 200),  # a rounding residue: no extra step of 1e-10 tau
+    (200.00001, 1.0, 201),       # a real last step of 1e-5 tau
+    (3e7 * 0.7, 0.7, 30_000_000),  # t_end / tau = 30000000.000000004: beyond 1e-9
+])
+def test_step_count_lands_on_t_end_without_a_rounding_step(t_end, tau, steps):
+    assert step_count(Time(tau=tau, t_end=t_end)) == steps
+
+
+def test_step_count_of_whole_multiples_of_tau():
+    for tau in (4.9e-3, 0.01, 1e-3, 1 / 3, 0.0179, 1.01e-3, 0.7):
+        for n in (*range(1, 3001), 10**6, 4 * 10**6):
+            assert step_count(Time(tau=tau, t_end=n * tau)) == n, (n, tau)
+            assert step_count(Time(tau=tau, t_end=n * tau * (1 + 1e-7))) == n + 1, (n, tau)
+
+
+def test_step_count_beyond_the_float_range_is_exact():
+    assert step_count(Time(tau=5e-324, t_end=1e308)) > 10**631
+
+
+def test_frame_counts_include_the_start_and_the_end():
+    time = Time(tau=0.01, t_end=1.0)  # 100 steps
+    assert frame_counts(time, Output(every=10)) == (11, 11)
+    assert frame_counts(time, Output(every=30, pvd_every=7)) == (5, 16)
+    assert frame_counts(time, Output(every=1, pvd_every=1000)) == (101, 2)
+
+
+def test_an_absurd_step_count_is_refused_naming_the_budget():
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"time": {"tau": 1e-300}}, "bad.toml")
+    message = str(error.value)
+    for word in ["bad.toml: [time] t_end = 10.0", "tau = 1e-300", "about 10^300 steps",
+                 "[time] max_steps = 1000000", "--set time.max_steps=N"]:
+        assert word in message, message
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"time": {"tau": 1e-5, "t_end": 10.00001}, "output": {"every": 1000}},
+                        "bad.toml")
+    message = str(error.value)
+    for word in ["takes 1000001 steps", "[time] max_steps = 1000000",
+                 "--set time.max_steps=1000001"]:
+        assert word in message, message
+    at_the_budget = {"time": {"tau": 1e-5, "t_end": 10.0}, "output": {"every": 1000}}
+    assert step_count(scene_from_dict(at_the_budget).time) == 1_000_000
+    raised = scene_from_dict({"time": {"tau": 1e-6, "max_steps": 10**7},
+                              "output": {"every": 10**5}})
+    assert step_count(raised.time) == 10**7
+
+
+def test_adaptive_stepping_is_refused_only_from_its_initial_tau():
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"time": {"adaptive": True, "tau": 1e-6}}, "bad.toml")
+    message = str(error.value)
+    for word in ["adaptive steps starting at tau = 1e-06", "10000000 steps at that tau",
+                 "[time] max_steps = 1000000"]:
+        assert word in message, message
+    # tau_min is a floor the steps may never reach: it is not counted.
+    assert scene_from_dict({"time": {"adaptive": True, "tau": 0.01, "tau_min": 1e-12}})
+
+
+def test_too_many_output_rows_or_frames_are_refused_naming_the_budget():
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"output": {"every": 1}}, "bad.toml")
+    message = str(error.value)
+    for word in ["bad.toml: [output] every = 1 writes 2042 measures.csv rows", "2041 steps",
+                 "[output] max_frames = 2000", "--set output.max_frames=2042"]:
+        assert word in message, message
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"output": {"every": 100, "pvd_every": 1}}, "bad.toml")
+    message = str(error.value)
+    for word in ["bad.toml: [output] pvd_every = 1 writes 2042 surface.pvd frames",
+                 "[output] max_frames = 2000"]:
+        assert word in message, message
+    # 1999 steps: the start and 1999 rows, exactly the budget; one more step is refused.
+    assert scene_from_dict({"time": {"tau": 0.005, "t_end": 1999 * 0.005},
+                            "output": {"every": 1}})
+    with pytest.raises(InputError, match="writes 2001 measures.csv rows"):
+        scene_from_dict({"time": {"tau": 0.005, "t_end": 2000 * 0.005}, "output": {"every": 1}})
+    assert scene_from_dict({"output": {"every": 1, "max_frames": 2042}}).output.max_frames == 2042
+
+
+@pytest.mark.parametrize("data, words", [
+    ({"time": {"max_steps": 0}}, ["[time] max_steps = 0", "max_steps >= 1"]),
+    ({"output": {"max_frames": 0}}, ["[output] max_frames = 0", "max_frames >= 1"]),
+    ({"time": {"max_steps": 1.5}}, ["[time] max_steps = 1.5", "wrong type", "int"]),
+])
+def test_the_budgets_are_positive_integers(data, words):
+    with pytest.raises(InputError) as error:
+        scene_from_dict(data, "bad.toml")
+    for word in words:
+        assert word in str(error.value), str(error.value)
+
+
+@pytest.mark.parametrize("demo", sorted(path.name for path in DEMOS.glob("*.toml")))
+def test_every_demo_scene_fits_the_default_budgets(demo):
+    scene = load_scene(str(DEMOS / demo))
+    assert (scene.time.max_steps, scene.output.max_frames) == (1_000_000, 2000)
+
+
+# -- --set overrides name themselves ----------------------------------------------------
+
+
+@pytest.mark.parametrize("data, overrides, start, words", [
+    ({}, ["physics.x=1"], "--set 'physics.x=1': ", ["unknown section [physics]"]),
+    ({}, ["model.Reynolds=1"], "--set 'model.Reynolds=1': ", ["unknown key [model] Reynolds"]),
+    ({}, ["time.tau=small"], "--set 'time.tau=small': ",
+     ["[time] tau = 'small' has the wrong type"]),
+    ({}, ["model.Re=-1"], "--set 'model.Re=-1': ", ["[model] Re = -1.0", "Re > 0"]),
+    ({}, ["time.tau=inf"], "--set 'time.tau=inf': ", ["[time] tau = inf", "a finite number"]),
+    ({}, ["surface.h=nan"], "--set 'surface.h=nan': ", ["[surface] h = nan", "a finite number"]),
+    ({}, ["initial.axis=[0, inf, 0]"], "--set 'initial.axis=[0, inf, 0]': ",
+     ["entry 1 = inf", "a finite number"]),
+    ({}, ['initial.formula=["x.__class__", "0", "0"]'],
+     "--set 'initial.formula=[\"x.__class__\", \"0\", \"0\"]': ",
+     ["[initial] formula[0]", "attribute access"]),
+    ({"surface": {"kind": "torus"}}, ["surface.R=0.3"], "bad.toml with --set 'surface.R=0.3': ",
+     ["[surface] r = 0.4", "0 < r < R"]),
+    ({"model": {"surface": "fixed"}}, ["model.H0=-2"], "bad.toml with --set 'model.H0=-2': ",
+     ['[model] surface = "fixed" with H0 = -2.0']),
+    ({}, ['model.surface="fixed"', 'model.flow="none"'],
+     "--set 'model.surface=\"fixed\"', --set 'model.flow=\"none\"': ", ['flow = "none"']),
+    ({}, ["time.tau=1e-300"], "bad.toml with --set 'time.tau=1e-300': ",
+     ["[time] max_steps = 1000000"]),
+    ({}, ["output.every=1"], "bad.toml with --set 'output.every=1': ",
+     ["[output] max_frames = 2000"]),
+    ({"time": {"adaptive": True}}, ["time.tau=0.5"], "bad.toml with --set 'time.tau=0.5': ",
+     ["adaptive stepping starts at tau = 0.5"]),
+    ({"model": {"flow": "none"}}, ['solver.method="fieldsplit"'],
+     "bad.toml with --set 'solver.method=\"fieldsplit\"': ", ['[solver] method = "fieldsplit"']),
+])
+def test_errors_about_an_override_name_the_override(data, overrides, start, words):
+    with pytest.raises(InputError) as error:
+        scene_from_dict(data, "bad.toml", overrides)
+    message = str(error.value)
+    assert message.startswith(start), message
+    for word in words:
+        assert word in message, message
+
+
+def test_errors_about_the_file_still_name_the_file_alone():
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"model": {"Re": -1.0}}, "bad.toml", ["time.tau=0.01"])
+    assert str(error.value).startswith("bad.toml: [model] Re = -1.0"), str(error.value)
+
+
+# -- [solver] petsc_options cannot name Python code -------------------------------------
+
+
+@pytest.mark.parametrize("options, key", [
+    ({"pc_type": "python", "pc_python_type": "antigravity.Fly"}, "pc_python_type"),
+    ({"FIELDSPLIT_V_PC_PYTHON_TYPE": "os.getcwd"}, "FIELDSPLIT_V_PC_PYTHON_TYPE"),
+    ({"ksp_type": "python", "ksp_python_type": "fluidsurf.solver.cli.main"}, "ksp_python_type"),
+])
+def test_petsc_options_naming_python_objects_are_refused(options, key):
+    with pytest.raises(InputError) as error:
+        scene_from_dict({"solver": {"method": "petsc", "petsc_options": options}}, "bad.toml")
+    message = str(error.value)
+    for word in [f"bad.toml: [solver] petsc_options.{key} = {options[key]!r} is not allowed",
+                 "imports and calls", "fluidsurf.solver.block_lu.VertexBlockLU"]:
+        assert word in message, message
+
+
+def test_petsc_options_of_the_solver_s_own_kinds_load():
+    options = {"ksp_type": "fgmres", "fieldsplit_v_pc_type": "asm",
+               "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU"}
+    assert scene_from_dict({"solver": {"petsc_options": options}}).solver.petsc_options == options

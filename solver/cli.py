@@ -3,7 +3,9 @@
     fluidsurf surface KIND|FILE [--h H] [shape parameters] [--normals SOURCE]
                                 [--out FILE] [--json]
 
-Under MPI (mpirun -n N fluidsurf ...) every rank computes, rank 0 prints.
+Under MPI (mpirun -n N fluidsurf ...) every rank computes, rank 0 prints (errors too).
+Exit codes: 0 done, 2 bad input (nothing run), 3 failed run, 128 + the signal's number
+for a run stopped by SIGINT (130) or SIGTERM (143); solver/run.py says what is kept.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import logging
 import sys
 import warnings
 
-from fluidsurf.solver.errors import InputError, SurfaceError
+from fluidsurf.solver.errors import InputError, RunInterrupted, SurfaceError
 
 SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere")
 
@@ -113,20 +115,28 @@ def _run_run(args) -> int:
 
     from mpi4py import MPI
 
+    from fluidsurf.solver.errors import RunInterrupted
     from fluidsurf.solver.run import run_scene
     from fluidsurf.solver.scene import load_scene
     from fluidsurf.solver.simulation import SimulationFailure
 
     scene = load_scene(args.scene, args.overrides)
     out = args.out or str(pathlib.Path("runs") / pathlib.Path(args.scene).stem)
+    rank0 = MPI.COMM_WORLD.rank == 0
     try:
         run_scene(scene, out, MPI.COMM_WORLD, progress=not args.quiet,
                   command=sys.argv, overwrite=args.overwrite, restart=args.restart)
     except SimulationFailure as error:
-        if MPI.COMM_WORLD.rank == 0:
+        if rank0:
             print(f"fluidsurf: run failed: {error}; output so far and the last good state "
                   f"are in {out}", file=sys.stderr)
         return 3
+    except RunInterrupted as interruption:
+        if rank0:
+            print(f"fluidsurf: run interrupted: {interruption}; output and state are in "
+                  f"{out} (continue with --restart {pathlib.Path(out) / 'state.npz'})",
+                  file=sys.stderr, flush=True)
+        return interruption.exit_code
     return 0
 
 
@@ -151,8 +161,25 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.handler(args)
     except (InputError, SurfaceError) as error:
-        print(f"fluidsurf: error: {error}", file=sys.stderr)
+        # Every rank raises the same error (solver/surfaces.py broadcasts rank 0's): one
+        # prints it.
+        if _rank() == 0:
+            print(f"fluidsurf: error: {error}", file=sys.stderr)
         return 2
+    except RunInterrupted as interruption:  # before the run started (no output yet)
+        if _rank() == 0:
+            print(f"fluidsurf: interrupted: {interruption}", file=sys.stderr)
+        return interruption.exit_code
+    except KeyboardInterrupt:  # Ctrl-C while reading the input
+        if _rank() == 0:
+            print("fluidsurf: interrupted: stopped by SIGINT", file=sys.stderr)
+        return 128 + 2
+
+
+def _rank() -> int:
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD.rank
 
 
 if __name__ == "__main__":

@@ -11,3 +11,16 @@ class SurfaceError(ValueError):
 
 class SolverFailure(RuntimeError):
     """The linear solve did not converge or gave a non-finite solution."""
+
+
+class RunInterrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM, its output consistent at the step it reached.
+
+    exit_code: 128 + the signal's number (130 for SIGINT, 143 for SIGTERM), the shell's
+    convention for a process ended by a signal.
+    """
+
+    def __init__(self, signal_number: int, message: str):
+        super().__init__(message)
+        self.signal_number = signal_number
+        self.exit_code = 128 + signal_number

@@ -27,12 +27,18 @@ Methods (scene [solver] method):
                GMRES does not converge within `refactor_iterations`, the step is solved
                again with a fresh factorisation, and the next 1, 2, 4, ... (at most
                MAX_BACKOFF) steps are factorised afresh before lagging is tried again.
-               A lagged solve that converges but took longer than the average step
+               A lagged solve that converges but cost more than the average step
                since the last factorisation (that factorisation included), or needed
                all `refactor_iterations`, refreshes it at the next step: the refresh
                that keeps the average cost per step lowest while lagged steps grow
-               dearer as the matrix drifts (measured wall time, the slowest rank's, so
-               that every rank decides alike). Where the matrix changes slowly (the
+               dearer as the matrix drifts. The cost is counted, never timed: the
+               floating-point operations PETSc logs in the solve (GMRES, the
+               preconditioners, the block LU's factorisation and triangular solves),
+               plus MUMPS's own count of its factorisation (RINFOG(3)) and 2 operations
+               per factor entry (INFOG(9)) for each of its triangular solves, on the
+               rank with the most. So every rank decides alike, and a run's
+               trajectory does not depend on how fast the machine was at the time: two
+               runs of a scene give the same numbers. Where the matrix changes slowly (the
                Killing benchmark's steady rotation) one factorisation serves many steps
                at 2 iterations each; in a fast transient (the perturbed sphere's first
                peak, 20-26 iterations) it falls back to a factorisation per step.
@@ -46,7 +52,6 @@ from __future__ import annotations
 import atexit
 import dataclasses
 import itertools
-import time
 import weakref
 
 import numpy as np
@@ -55,6 +60,7 @@ from petsc4py import PETSc
 
 from fluidsurf.solver.block_sweep import BlockSweep, SplitRows
 from fluidsurf.solver.errors import SolverFailure
+from fluidsurf.solver.petsc_capi import local_value_arrays
 
 
 @dataclasses.dataclass
@@ -66,10 +72,10 @@ class SolveStats:
 
 @dataclasses.dataclass
 class _StepCost:
-    """A lagged method's step: fresh factorisation or lagged, its cost (all its solves)
-    and its first solve's GMRES iterations."""
+    """A lagged method's step: fresh factorisation or lagged, its counted cost (all its
+    solves, floating-point operations) and its first solve's GMRES iterations."""
     fresh: bool
-    seconds: float
+    cost: float
     iterations: int
 
 
@@ -383,6 +389,8 @@ class MonolithicSolver:
             fresh.setOperators(A)
             self._fresh_ksp = fresh
         self._factored = False
+        # lagged-lu: A's values when it was last factorised (a restart factorises them).
+        self._held_values: np.ndarray | None = None
         self._direct_steps_left = 0   # lagged methods: steps to factorise before lagging again
         self._backoff = 1
         #: Lagged methods: factorise afresh at every step (a new matrix), not by the cost
@@ -390,11 +398,11 @@ class MonolithicSolver:
         #: iterations then do not depend on measured times.
         self.refresh_every_step = False
         # Lagged methods: cost and steps since the last fresh factorisation (included). The
-        # cost of a solve is its wall time unless `step_cost(fresh, iterations, seconds)`
-        # models it (deterministic tests of the policy).
-        self._cycle_seconds, self._cycle_steps = 0.0, 0
+        # cost of a solve is its counted operations (_counted_cost) unless
+        # `step_cost(fresh, iterations, operations)` models it (tests of the policy).
+        self._cycle_cost, self._cycle_steps = 0.0, 0
         self._step: _StepCost | None = None  # the step being solved, booked at the next
-        self._step_cost = step_cost or (lambda fresh, iterations, seconds: seconds)
+        self._step_cost = step_cost or (lambda fresh, iterations, operations: operations)
         self._comm = A.getComm().tompi4py()
         if self._comm.size == 1:
             _live_solvers.add(self)
@@ -437,16 +445,89 @@ class MonolithicSolver:
         if step is None:
             return
         if step.fresh:
-            self._cycle_seconds, self._cycle_steps = step.seconds, 1
+            self._cycle_cost, self._cycle_steps = step.cost, 1
             return
-        self._cycle_seconds += step.seconds
+        self._cycle_cost += step.cost
         self._cycle_steps += 1
-        if (step.seconds > self._cycle_seconds / self._cycle_steps
+        if (step.cost > self._cycle_cost / self._cycle_steps
                 or step.iterations >= self._attempt_limit):
             self._direct_steps_left = max(self._direct_steps_left, 1)
 
-    def _slowest_rank(self, seconds: float) -> float:
-        return self._comm.allreduce(seconds, op=MPI.MAX) if self._comm.size > 1 else seconds
+    def _counted_cost(self, operations_before: float, fresh: bool, iterations: int) -> float:
+        """The operations of one solve since PETSc's count was operations_before, with
+        MUMPS's (which PETSc does not count) added, on the rank with the most."""
+        operations = PETSc.Log.getFlops() - operations_before
+        pc = self._lagged_pc
+        if self.method == "lagged-lu" and pc.getFactorSolverType() == "mumps":
+            factor = pc.getFactorMatrix()
+            if fresh:
+                operations += factor.getMumpsRinfog(3)
+            operations += 2.0 * factor.getMumpsInfog(9) * (iterations + 1)
+        if self._comm.size > 1:
+            operations = self._comm.allreduce(operations, op=MPI.MAX)
+        return operations
+
+    # -- what a restart carries (solver/restart.py) ------------------------------------
+
+    def policy_state(self) -> tuple[list[int], list[float], np.ndarray | None]:
+        """Everything the next steps' decisions and results depend on: the counters
+        (integers), the cycle's costs (floats), and this rank's values of the matrix the
+        held factorisation was computed from (None: nothing held, or a method without
+        one). A new solver given them (restore_policy_state) factorises those values
+        and goes on exactly as this one would."""
+        step = self._step
+        counters = [self._direct_steps_left, self._backoff, self.total.iterations,
+                    self.total.factorizations, int(self._factored), self._cycle_steps,
+                    int(step is not None), int(step is not None and step.fresh),
+                    step.iterations if step is not None else 0]
+        costs = [self._cycle_cost, step.cost if step is not None else 0.0]
+        values = None
+        if self._factored and self.method == "fieldsplit":
+            values = _values_of(self._scalar_block)
+        elif self._factored and self.method == "lagged-lu":
+            values = self._held_values
+        return counters, costs, values
+
+    def restore_policy_state(self, counters: list[int], costs: list[float],
+                             values: np.ndarray | None) -> None:
+        """Continue from policy_state() of the solver of the run that wrote a state.
+        values None with a held factorisation (a state written on another number of
+        ranks): factorise afresh at the next step instead, which is not bit-exact."""
+        (self._direct_steps_left, self._backoff, self.total.iterations,
+         self.total.factorizations, factored, self._cycle_steps, pending, fresh,
+         iterations) = counters
+        self._cycle_cost = costs[0]
+        self._step = _StepCost(bool(fresh), costs[1], iterations) if pending else None
+        if not factored or self.method not in ("fieldsplit", "lagged-lu"):
+            return
+        if values is None:
+            self._direct_steps_left = max(self._direct_steps_left, 1)
+            return
+        held = self._scalar_block if self.method == "fieldsplit" else self.A
+        parts = local_value_arrays(held)
+        if sum(len(part) for part in parts) != len(values):
+            raise ValueError(f"the held factorisation's matrix has "
+                             f"{sum(len(part) for part in parts)} values on this rank, the "
+                             f"state {len(values)}")
+        offset = 0
+        for part in parts:
+            part[:] = values[offset: offset + len(part)]
+            offset += len(part)
+        held.stateIncrease()
+        # Factorised now, so that the next step's counted cost is a lagged step's, as in
+        # the run that wrote the state (lagged-lu: A is assembled anew each step).
+        self._lagged_pc.setReusePreconditioner(False)
+        if self.method == "lagged-lu":
+            self._held_values = values.copy()
+            self._lagged_pc.setUp()
+        else:
+            self.sub_ksps[1].setUp()
+        self._factored = True
+
+    def _hold_values(self) -> None:
+        """lagged-lu: keep A's values as they are factorised (policy_state)."""
+        if self.method == "lagged-lu":
+            self._held_values = _values_of(self.A)
 
     def _solve_once(self, b, x, ksp=None):
         ksp = ksp or self.ksp
@@ -490,17 +571,18 @@ class MonolithicSolver:
             if not lagging:
                 stats.factorizations += 1
                 self._direct_steps_left = max(self._direct_steps_left - 1, 0)
+                self._hold_values()
             attempt = lagging and not same_matrix
             guess = x.copy() if attempt else None  # for a retry after a failed attempt
-            start = time.perf_counter()
+            start = PETSc.Log.getFlops()
             reason, its = self._solve_lagged(b, x, lagging, attempt)
             stats.iterations += its
-            seconds = self._step_cost(not lagging, its,
-                                      self._slowest_rank(time.perf_counter() - start))
+            cost = self._step_cost(not lagging, its,
+                                   self._counted_cost(start, not lagging, its))
             if same_matrix:
-                self._step.seconds += seconds  # a second right-hand side of this step
+                self._step.cost += cost  # a second right-hand side of this step
             else:
-                self._step = _StepCost(fresh=not lagging, seconds=seconds, iterations=its)
+                self._step = _StepCost(fresh=not lagging, cost=cost, iterations=its)
             if attempt:
                 if reason <= 0:
                     # The lagged factorisation no longer fits: refactorise and solve again,
@@ -509,12 +591,13 @@ class MonolithicSolver:
                     # the matrix changes too much from step to step to be worth it).
                     pc.setReusePreconditioner(False)
                     stats.factorizations += 1
+                    self._hold_values()
                     guess.copy(x)
-                    start = time.perf_counter()
+                    start = PETSc.Log.getFlops()
                     reason, its = self._solve_lagged(b, x, False, False)
                     stats.iterations += its
-                    self._step = _StepCost(fresh=True, iterations=its, seconds=self._step_cost(
-                        True, its, self._slowest_rank(time.perf_counter() - start)))
+                    self._step = _StepCost(fresh=True, iterations=its, cost=self._step_cost(
+                        True, its, self._counted_cost(start, True, its)))
                     self._direct_steps_left = self._backoff
                     self._backoff = min(2 * self._backoff, MAX_BACKOFF)
                 else:
@@ -535,6 +618,11 @@ class MonolithicSolver:
             raise SolverFailure("the solution has non-finite entries (MUMPS reports success "
                                 "with NaNs on a singular or overflowing system)")
         return stats
+
+
+def _values_of(matrix: PETSc.Mat) -> np.ndarray:
+    """A copy of this rank's values of an AIJ / BAIJ matrix, in PETSc's storage order."""
+    return np.concatenate([part.copy() for part in local_value_arrays(matrix)])
 
 
 def _set_gmres(ksp: PETSc.KSP, rtol: float, max_it: int) -> None:

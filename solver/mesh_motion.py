@@ -132,6 +132,17 @@ class TangentialMeshMotion:
         offset = (targets_volume - slid_volume) / area
         return (slide + offset * normals) / tau
 
+    def guess_state(self) -> tuple[np.ndarray, float]:
+        """The last slide (n_local x 2, in the tangent frames) and its tau, with which
+        the next solve starts (nan before the first): a restart's state keeps them."""
+        slide = self._solution.array.reshape(-1, 2)
+        return slide, (float("nan") if self._last_tau is None else self._last_tau)
+
+    def restore_guess(self, slide: np.ndarray, tau: float) -> None:
+        """Start the next solve as the run that wrote guess_state() would have."""
+        self._solution.array[:] = np.asarray(slide, dtype=float).ravel()
+        self._last_tau = None if tau != tau else tau
+
     def _global_area_and_volume(self, x: np.ndarray) -> tuple[float, float]:
         local = geometry.measure_mesh(x, self.geometry.owned_cells)
         area, volume = self.geometry.comm.allreduce(np.array([local.area, local.volume]))

@@ -2,27 +2,38 @@
 
     measures.csv      a row per output step (MEASURE_COLUMNS, then extras), flushed
     surface.pvd       ParaView series of the moving surface with V, v, p, H, nu
-    state.npz         the last good state (x, cells, nu, V, v, p, t, step, A0, volume0, tau), gathered
-                      on rank 0 in the input vertex numbering, written atomically
+    state.npz         the last good state, everything a restart needs (solver/restart.py),
+                      gathered on rank 0 in the input vertex numbering, written atomically
     scene.toml        the scene as run: every default filled, numerics resolved
     provenance.json   version, git commit, dolfinx/PETSc versions, mesh statistics,
                       resolved numerics, active fields and terms, ranks, wall time,
                       status (running|done|failed|interrupted), the error, the
                       warnings of the surface checks (solver/checks.py)
     *.png             plots of the measures (matplotlib, if installed)
+
+With --overwrite, the files of an earlier run that match OUTPUT_FILES are removed
+first (frames of a longer earlier run would otherwise stay, listed by no index);
+nothing else in the folder is touched.
 """
 
 from __future__ import annotations
 
 import csv
 import datetime
+import fnmatch
 import json
 import os
 import pathlib
 import platform
 import subprocess
+import tempfile
 
 import numpy as np
+
+#: What a run writes into its folder (glob patterns): what --overwrite removes.
+OUTPUT_FILES = ("measures.csv", "provenance.json", "provenance.tmp", "scene.toml", "state.npz",
+                "state.tmp.npz", "surface.pvd", "surface[0-9]*.pvtu", "surface_p[0-9]*_[0-9]*.vtu",
+                "energies.png", "shape.png", "extents_momentum_drift.png")
 
 MEASURE_COLUMNS = ("step", "t", "E_T", "E_N", "sigma_S", "div_error", "area", "volume",
                    "extent_x", "extent_y", "extent_z", "L_x", "L_y", "L_z",
@@ -85,23 +96,63 @@ def scene_to_toml(data: dict) -> str:
     return "\n".join(lines)
 
 
-def check_output_folder(directory: str, overwrite: bool) -> None:
-    """Refuse to write over an earlier run's output unless told to (nothing is lost)."""
+def check_output_folder(directory: str, overwrite: bool, comm=None) -> None:
+    """Before any work: refuse a folder that cannot be made or written to, and one with
+    an earlier run's output unless told to overwrite it (nothing is lost).
+
+    Rank 0 checks (by making the folder and a file in it, then removing what it made:
+    permissions, read-only file systems and paths through a file all show), and every
+    rank raises the same InputError.
+    """
     from fluidsurf.solver.errors import InputError
 
-    folder = pathlib.Path(directory)
+    problem = None
+    if comm is None or comm.rank == 0:
+        problem = _output_folder_problem(pathlib.Path(directory), overwrite)
+    if comm is not None and comm.size > 1:
+        problem = comm.bcast(problem, root=0)
+    if problem:
+        raise InputError(f"--out {directory}: {problem}")
+
+
+def _output_folder_problem(folder: pathlib.Path, overwrite: bool) -> str | None:
     if folder.exists() and not folder.is_dir():
-        raise InputError(f"--out {directory}: exists and is not a folder")
+        return "exists and is not a folder"
     if not overwrite and (folder / "measures.csv").exists():
-        raise InputError(f"--out {directory}: already holds a run (measures.csv); choose "
-                         "another folder or pass --overwrite")
+        return "already holds a run (measures.csv); choose another folder or pass --overwrite"
+    made = [parent for parent in (folder, *folder.parents) if not parent.exists()]
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".fluidsurf-write-test"):
+            pass
+    except OSError as error:
+        return f"cannot be written to ({error.strerror or error})"
+    finally:
+        for parent in made:  # deepest first: leave no trace of the check
+            try:
+                parent.rmdir()
+            except OSError:
+                break
+    return None
+
+
+def remove_earlier_output(folder: pathlib.Path) -> list[str]:
+    """Remove the files an earlier run wrote into folder (OUTPUT_FILES); their names."""
+    removed = []
+    if folder.is_dir():
+        for path in sorted(folder.iterdir()):
+            if path.is_file() and any(fnmatch.fnmatchcase(path.name, pattern)
+                                      for pattern in OUTPUT_FILES):
+                path.unlink()
+                removed.append(path.name)
+    return removed
 
 
 class RunOutput:
     """The output folder of one run; every method is collective, rank 0 writes files."""
 
     def __init__(self, directory: str, simulation, command: list[str] | None = None,
-                 checker=None):
+                 checker=None, overwrite: bool = False):
         self.simulation = simulation
         self.checker = checker  # its warnings go into provenance.json
         self.comm = simulation.comm
@@ -109,6 +160,8 @@ class RunOutput:
         self.rank0 = self.comm.rank == 0
         if self.rank0:
             self.directory.mkdir(parents=True, exist_ok=True)
+            if overwrite:
+                remove_earlier_output(self.directory)
         self.comm.Barrier()
         self.started = datetime.datetime.now(datetime.timezone.utc)
         self.command = command or []
@@ -194,21 +247,26 @@ class RunOutput:
 
     def write_state(self):
         """The last good state, atomically (a crash mid-write keeps the previous one)."""
+        from fluidsurf.solver.restart import STATE_FORMAT, scene_fingerprint
         from fluidsurf.solver.surface_report import gather_vertex_data
 
         simulation = self.simulation
-        n = simulation.geometry.n_local
-        gathered = gather_vertex_data(simulation.surface, {
-            "nu": simulation.normals, "V": simulation.V.x.array[:n],
-            "v": simulation.v.x.array[: 3 * n].reshape(-1, 3), "p": simulation.p.x.array[:n]})
+        vertex, scalars = simulation.state_arrays()
+        # The held factorisation's matrix, per rank (a restart on as many ranks uses it).
+        values = self.comm.gather(scalars.pop("solver_values"), root=0)
+        held = {}
+        if self.rank0 and all(part is not None for part in values):
+            held = {"solver_values": np.concatenate(values),
+                    "solver_value_counts": np.array([len(part) for part in values])}
+        gathered = gather_vertex_data(simulation.surface, vertex)
         if gathered is None:
             return
         x, cells, fields = gathered
         target = self.directory / "state.npz"
         temporary = self.directory / "state.tmp.npz"
-        np.savez(temporary, x=x, cells=cells, t=simulation.t, step=simulation.step_index,
-                 A0=simulation.parameters.A0.value,
-                 volume0=simulation.parameters.volume0.value, tau=simulation.tau, **fields)
+        scene = json.dumps(scene_fingerprint(simulation.scene))
+        np.savez(temporary, format=STATE_FORMAT, scene=np.array(scene), ranks=self.comm.size,
+                 x=x, cells=cells.astype(np.int64), **scalars, **fields, **held)
         os.replace(temporary, target)
 
     def close(self, status: str, wall_s: float, error: str | None = None):

@@ -72,14 +72,9 @@ def initial_tangential_velocity(scene: Scene, x: np.ndarray, normals: np.ndarray
         axis = np.asarray(initial.axis, dtype=float)
         axis = axis / np.linalg.norm(axis)
         velocity = initial.angular_velocity * np.cross(axis, x)
-    else:
-        namespace = {name: getattr(np, name) for name in ("sin", "cos", "exp", "sqrt", "pi",
-                                                            "arctan2", "tanh", "abs")}
-        namespace.update(x=x[:, 0], y=x[:, 1], z=x[:, 2], np=np)
-        velocity = np.column_stack([
-            np.broadcast_to(np.asarray(eval(expression, {"__builtins__": {}}, namespace),  # noqa: S307
-                                       dtype=float), (len(x),))
-            for expression in initial.formula])
+    else:  # formulas checked when the scene was read, evaluated without eval
+        velocity = np.column_stack([formula.evaluate(x[:, 0], x[:, 1], x[:, 2])
+                                    for formula in initial.formulas()])
     return velocity - np.sum(velocity * normals, axis=1)[:, None] * normals
 
 
@@ -169,9 +164,10 @@ class Simulation:
         self.v_old.x.array[:] = initial_tangential_velocity(
             scene, self.geometry.x, self.normals).ravel()
         self.v.x.array[:] = self.v_old.x.array
-        report = self.geometry.report()
-        self.parameters.A0.value = self.parameters.A.value = report.area
-        self.parameters.volume0.value = self.parameters.volume.value = report.volume
+        self.initial_positions = self.geometry.x.copy()  # a restart's check of the surface
+        self._update_area_and_volume()
+        self.parameters.A0.value = self.parameters.A.value
+        self.parameters.volume0.value = self.parameters.volume.value
         self.volume_multiplier = 0.0
 
         self._build_system()
@@ -183,47 +179,105 @@ class Simulation:
             self.controller.start(self._velocity_state())
         self.times = StepTimes()
         self.last_stats = None
+        self.restored_iterations = 0  # the last step's, of a restored state
 
-    def restore(self, path: str) -> None:
-        """Continue from a state.npz that a run of the same scene wrote (its last good state).
+    def state_arrays(self) -> tuple[dict, dict]:
+        """What state.npz holds (solver/restart.py): the vertex arrays (n_local rows, dof
+        order) and the scalars and small arrays, the same on every rank."""
+        n = self.geometry.n_local
+        vertex = {"x0": self.initial_positions, "nu": self.normals,
+                  "V": self.V.x.array[:n], "v": self.v.x.array[: 3 * n].reshape(-1, 3),
+                  "p": self.p.x.array[:n],
+                  "v_star": self.v_star.x.array[: 3 * n].reshape(-1, 3),
+                  "H_star": self.H_star.x.array[:n]}
+        scalars = {"t": self.t, "step": self.step_index, "tau": self.tau,
+                   "A0": self.parameters.A0.value, "volume0": self.parameters.volume0.value,
+                   "volume_multiplier": self.volume_multiplier,
+                   "ksp_its": (self.last_stats.iterations if self.last_stats
+                               else self.restored_iterations)}
+        counters, costs, values = self.solver.policy_state()
+        scalars.update(solver=np.asarray(counters, dtype=np.int64),
+                       solver_costs=np.asarray(costs, dtype=float), solver_values=values)
+        if self.tangential_motion is not None:
+            slide, slide_tau = self.tangential_motion.guess_state()
+            vertex["slide"] = slide
+            scalars["slide_tau"] = slide_tau
+        if self.controller is not None:
+            history = self.controller.history()
+            scalars["controller_peaks"] = np.asarray(history["peaks"], dtype=float)
+            previous_tau = history["previous_tau"]
+            scalars["controller_previous_tau"] = math.nan if previous_tau is None else previous_tau
+            for name in ("previous", "before"):
+                if history[name] is not None:
+                    vertex[f"controller_{name}_V"], vertex[f"controller_{name}_v"] = history[name]
+        return vertex, scalars
 
-        The mesh is rebuilt from the scene as before; positions, normals, V, v, p, t, the
-        step count and A0 are taken from the file, matched through the input numbering.
+    def restore(self, state) -> None:
+        """Continue from a checked state (solver/restart.py read_state, of this scene: its
+        surface at t = 0 is compared with the scene's, here, collectively).
+
+        The mesh is rebuilt from the scene as before; every value the next step reads is
+        taken from the state, matched through the input numbering, so that the run goes
+        on as the one that wrote it would have.
         """
         from fluidsurf.solver.errors import InputError
+        from fluidsurf.solver.restart import check_state_surface
+        from fluidsurf.solver.surface_report import gather_vertex_data
 
-        try:
-            state = np.load(path)
-            arrays = {key: state[key] for key in ("x", "nu", "V", "v", "p", "t", "step")}
-            # A0 is the scene's initial area, which rebuilding the mesh reproduces; files
-            # written before it was stored fall back to that.
-            arrays["A0"] = state["A0"] if "A0" in state else self.parameters.A0.value
-            arrays["volume0"] = (state["volume0"] if "volume0" in state
-                                 else self.parameters.volume0.value)
-        except (OSError, KeyError, ValueError) as error:
-            raise InputError(f"--restart {path}: not a fluidsurf state file ({error})") from None
-        report = self.geometry.report()
-        if len(arrays["x"]) != report.vertices:
-            raise InputError(f"--restart {path}: {len(arrays['x'])} vertices, but the scene's "
-                             f"surface has {report.vertices}; was it written by this scene?")
+        gathered = gather_vertex_data(self.surface, {"x0": self.initial_positions})
+        problem = None
+        if gathered is not None:
+            try:
+                check_state_surface(state, gathered[2]["x0"])
+            except InputError as error:
+                problem = str(error)
+        problem = self.comm.bcast(problem, root=0)
+        if problem:
+            raise InputError(problem)
         index = self.geometry.input_indices()
-        self.geometry.set_coordinates(arrays["x"][index])
-        self.normals[:] = arrays["nu"][index]
         n = self.geometry.n_local
-        self.V.x.array[:n] = arrays["V"][index]
-        self.v.x.array[: 3 * n] = arrays["v"][index].ravel()
-        self.p.x.array[:n] = arrays["p"][index]
+        self.geometry.set_coordinates(state["x"][index])
+        self.normals[:] = state["nu"][index]
+        self.V.x.array[:n] = state["V"][index]
+        self.v.x.array[: 3 * n] = state["v"][index].ravel()
+        self.p.x.array[:n] = state["p"][index]
+        self.v_star.x.array[: 3 * n] = state["v_star"][index].ravel()
+        self.H_star.x.array[:n] = state["H_star"][index]
         self.V_old.x.array[:] = self.V.x.array
         self.v_old.x.array[:] = self.v.x.array
-        self.t, self.step_index = float(arrays["t"]), int(arrays["step"])
-        self.parameters.A0.value = float(arrays["A0"])
-        self.parameters.volume0.value = float(arrays["volume0"])
+        self.t, self.step_index = state.t, state.step
+        self.tau = float(state["tau"])
+        self.parameters.A0.value = float(state["A0"])
+        self.parameters.volume0.value = float(state["volume0"])
+        self.volume_multiplier = float(state["volume_multiplier"])
+        self.restored_iterations = int(state["ksp_its"])
+        self.solver.restore_policy_state(
+            [int(value) for value in state["solver"]], [float(c) for c in state["solver_costs"]],
+            state.solver_values(self.comm.rank, self.comm.size))
+        if self.tangential_motion is not None and "slide" in state:
+            self.tangential_motion.restore_guess(state["slide"][index],
+                                                 float(state["slide_tau"]))
         if self.controller is not None:
-            # Continue with the step size the run had reached; the error estimate's
-            # history starts again from the restored state.
-            self.tau = float(state["tau"]) if "tau" in state else self.tau
-            self.controller.start(self._velocity_state())
+            history = {"peaks": list(state["controller_peaks"]) if "controller_peaks" in state
+                       else None,
+                       "previous_tau": (float(state["controller_previous_tau"])  # nan: none
+                                        if "controller_previous_tau" in state else None)}
+            for name in ("previous", "before"):
+                key = f"controller_{name}_V"
+                history[name] = ([state[key][index], state[f"controller_{name}_v"][index]]
+                                 if key in state else None)
+            if history["previous"] is None:
+                history["previous"] = [array.copy() for array in self._velocity_state()]
+            self.controller.restore_history(history)
         self._update_geometry_coefficients()
+        self._update_area_and_volume()
+
+    def _update_area_and_volume(self) -> None:
+        """A, Vol and the curvature of the sphere of the same area (sigma_S) of the
+        current surface, for the forms and the measures."""
+        area, self.parameters.volume.value = self.geometry.area_and_volume()
+        self.parameters.A.value = area
+        self.sphere_curvature.value = -2.0 / math.sqrt(area / (4 * math.pi))
 
     # -- forms and the block system ------------------------------------------------
 
@@ -522,9 +576,7 @@ class Simulation:
                 raise SimulationFailure(
                     f"step {self.step_index + 1} (t = {self.t + tau:.6g}): the moved surface "
                     f"is degenerate ({error}); a smaller time step may help") from None
-        area, self.parameters.volume.value = self.geometry.area_and_volume()
-        self.parameters.A.value = area
-        self.sphere_curvature.value = -2.0 / math.sqrt(area / (4 * math.pi))
+        self._update_area_and_volume()
         geometry_done = time.perf_counter()
         self._assemble()
         assembled = time.perf_counter()
@@ -589,7 +641,8 @@ class Simulation:
             "normal_drift_deg": drift,
             "min_quality": report.min_quality,
             "tau": self.tau,
-            "ksp_its": self.last_stats.iterations if self.last_stats else 0,
+            "ksp_its": (self.last_stats.iterations if self.last_stats
+                        else self.restored_iterations),
             "factorizations": self.solver.total.factorizations,
             "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),
             "div_error_extended": math.sqrt(max(values["div_error_extended_squared"], 0.0)),

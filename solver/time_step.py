@@ -51,6 +51,20 @@ class StepSizeController:
         self._previous_tau, self._before = None, None
         self._peaks = self._peaks or [0.0] * len(components)
 
+    def history(self) -> dict:
+        """What the next choice depends on (a restart's state.npz keeps it)."""
+        return {"peaks": list(self._peaks or []), "previous_tau": self._previous_tau,
+                "previous": self._previous, "before": self._before}
+
+    def restore_history(self, history: dict) -> None:
+        """Continue from history() of the run that wrote a state (arrays are copied)."""
+        copy = lambda states: None if states is None else [u.copy() for u in states]  # noqa: E731
+        self._peaks = history["peaks"] or self._peaks
+        previous_tau = history["previous_tau"]
+        unset = previous_tau is None or math.isnan(previous_tau)
+        self._previous_tau = None if unset else previous_tau
+        self._previous, self._before = copy(history["previous"]), copy(history["before"])
+
     def next_step(self, components: list, tau: float, norm) -> float:
         """Record the components of u^m (computed with step tau); return the next step.
 

@@ -25,9 +25,9 @@ def matrix(n: int, theta: float) -> PETSc.Mat:
 
 
 def modelled_cost(factorization_cost):
-    """The policy's cost model in these tests, instead of wall time (noise at this size):
+    """The policy's cost model in these tests, instead of the counted operations:
     a fresh factorisation costs `factorization_cost` iterations."""
-    return lambda fresh, iterations, seconds: factorization_cost * fresh + iterations
+    return lambda fresh, iterations, operations: factorization_cost * fresh + iterations
 
 
 def two_field_matrix(n: int, theta: float) -> PETSc.Mat:

@@ -132,10 +132,8 @@ def _run_run(args) -> int:
                   f"are in {out}", file=sys.stderr)
         return 3
     except RunInterrupted as interruption:
-        if rank0:
-            print(f"fluidsurf: run interrupted: {interruption}; output and state are in "
-                  f"{out} (continue with --restart {pathlib.Path(out) / 'state.npz'})",
-                  file=sys.stderr, flush=True)
+        if rank0 and not interruption.reported:
+            print(f"fluidsurf: interrupted: {interruption}", file=sys.stderr, flush=True)
         return interruption.exit_code
     return 0
 

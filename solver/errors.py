@@ -20,7 +20,8 @@ class RunInterrupted(Exception):
     convention for a process ended by a signal.
     """
 
-    def __init__(self, signal_number: int, message: str):
+    def __init__(self, signal_number: int, message: str, reported: bool = False):
         super().__init__(message)
         self.signal_number = signal_number
         self.exit_code = 128 + signal_number
+        self.reported = reported  # the run has printed its message already

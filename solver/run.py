@@ -19,6 +19,7 @@ stops at once, keeping the output of the last output step.
 
 from __future__ import annotations
 
+import pathlib
 import signal
 import sys
 import threading
@@ -197,8 +198,11 @@ def _run(scene, out_dir, comm, progress, command, on_output, overwrite, state, s
     except RunInterrupted as interruption:
         message = (f"{interruption} at step {simulation.step_index} "
                    f"(t = {simulation.t:.6g})")
-        output.close("interrupted", time.perf_counter() - start, message)
-        raise RunInterrupted(interruption.signal_number, message) from None
+        state = (f"; continue with --restart {pathlib.Path(out_dir) / 'state.npz'}"
+                 if settings.checkpoint else "")
+        output.close("interrupted", time.perf_counter() - start, message,
+                     announce=f"fluidsurf: run interrupted: {message}; output in {out_dir}{state}")
+        raise RunInterrupted(interruption.signal_number, message, reported=True) from None
     except BaseException as error:  # anything else: keep what we have
         output.close("interrupted", time.perf_counter() - start, repr(error))
         raise

@@ -26,6 +26,7 @@ import os
 import pathlib
 import platform
 import subprocess
+import sys
 import tempfile
 
 import numpy as np
@@ -269,13 +270,19 @@ class RunOutput:
                  x=x, cells=cells.astype(np.int64), **scalars, **fields, **held)
         os.replace(temporary, target)
 
-    def close(self, status: str, wall_s: float, error: str | None = None):
+    def close(self, status: str, wall_s: float, error: str | None = None,
+              announce: str | None = None):
+        """Finish the folder: the .pvd index, provenance.json, measures.csv, then the
+        plots. announce: a line rank 0 prints to stderr before the plots (the slowest
+        part: mpirun kills its ranks 1 s after passing on a SIGTERM)."""
         if self._pvd is not None:
             self._pvd.close()
             self._pvd = None
         self.write_provenance(status, wall_s, error)
         if self.rank0:
             self._csv_file.close()
+            if announce:
+                print(announce, file=sys.stderr, flush=True)
             if self.simulation.scene.output.plots and self.rows:
                 plot_measures(self.rows, self.directory)
 

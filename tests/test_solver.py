@@ -364,7 +364,7 @@ def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path, mesh_
     wrong = run_command([FLUIDSURF, "run", str(scene), "--out", str(tmp_path / "x"), "--quiet",
                          "--set", "surface.h=0.2", "--restart", str(first / "state.npz")],
                         timeout=300)
-    assert wrong.returncode == 2 and "vertices" in wrong.stderr
+    assert wrong.returncode == 2 and "another scene: [surface] h" in wrong.stderr
 
 
 def test_a_scene_can_start_from_a_surface_file(tmp_path):

@@ -88,9 +88,14 @@ def main():
     parser.add_argument("--restart", default=None, help="state.npz to start from")
     args = parser.parse_args()
     comm = MPI.COMM_WORLD
-    simulation = Simulation(load_scene(args.scene, args.overrides), comm)
+    scene = load_scene(args.scene, args.overrides)
+    simulation = Simulation(scene, comm)
     if args.restart:
-        simulation.restore(args.restart)
+        from fluidsurf.solver.restart import check_state_scene, read_state
+
+        state = read_state(args.restart)
+        check_state_scene(state, scene)
+        simulation.restore(state)
     cost = measure_step_cost(simulation, args.steps, args.warmup)
     if comm.rank == 0:
         print(json.dumps({"benchmark": "time step", "scene": args.scene,

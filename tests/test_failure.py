@@ -27,7 +27,8 @@ def measures(folder) -> list[dict]:
 
 
 def frame_times(folder) -> list[float]:
-    return [float(t) for t in re.findall(r'timestep="([^"]+)"', (folder / "surface.pvd").read_text())]
+    text = (folder / "surface.pvd").read_text()
+    return [float(t) for t in re.findall(r'timestep="([^"]+)"', text)]
 
 
 def interrupted_run(tmp_path, number: int, ranks: int = 1):

@@ -24,7 +24,7 @@ than [output] max_frames measures rows or surface frames is refused as well
 (`step_count`, `frame_counts`). Nothing read from a scene reaches eval, exec, pickle
 or a shell: formulas are checked syntax trees (solver/formula.py), and a [solver]
 petsc_options value that would make petsc4py import and call a Python object must be
-one of PETSC_PYTHON_TYPES.
+one of PETSC_PYTHON_TYPES; options that would make PETSc read or write a file are refused.
 """
 
 from __future__ import annotations
@@ -410,14 +410,29 @@ def _check_initial(source: str, values: dict, overrides: dict) -> None:
 PETSC_PYTHON_TYPES = ("fluidsurf.solver.block_lu.VertexBlockLU",)
 
 
+#: petsc_options that read or write files wherever their value says (a viewer such as
+#: ksp_view = "ascii:PATH" writes PATH, options_file reads more options from a file).
+PETSC_FILE_OPTIONS = ("options_file", "options_file_yaml", "history", "log_view",
+                      "log_trace", "log_mpe", "malloc_dump", "malloc_view")
+
+
 def _check_petsc_options(where: str, options: dict) -> None:
-    """Refuse petsc_options that name a Python object outside PETSC_PYTHON_TYPES."""
+    """Refuse petsc_options that name a Python object outside PETSC_PYTHON_TYPES, and
+    options that would read or write a file: PETSC_FILE_OPTIONS, and any value with
+    a viewer's ':' or a path's '/' (no solver option needs either)."""
     for key, value in options.items():
-        if "python" in str(key).lower() and value not in PETSC_PYTHON_TYPES:
+        name = str(key).lower()
+        if "python" in name and value not in PETSC_PYTHON_TYPES:
             raise InputError(
                 f"{where}: [solver] petsc_options.{key} = {value!r} is not allowed: petsc4py "
                 "imports and calls the Python object such an option names; allowed: "
                 + " | ".join(PETSC_PYTHON_TYPES))
+        if name.lstrip("-") in PETSC_FILE_OPTIONS or (
+                "python" not in name and any(c in str(value) for c in ":/")):
+            raise InputError(
+                f"{where}: [solver] petsc_options.{key} = {value!r} is not allowed: it would "
+                "make PETSc read or write a file (a viewer's 'ascii:PATH', a path); a run "
+                "writes only into its output folder")
 
 
 def _section(source: str, name: str, table: dict, overrides: dict | None = None):

@@ -393,6 +393,18 @@ def test_petsc_options_naming_python_objects_are_refused(options, key):
         assert word in message, message
 
 
+@pytest.mark.parametrize("options, key", [
+    ({"ksp_view": "ascii:/tmp/overwritten.txt"}, "ksp_view"),
+    ({"ksp_monitor": "ascii:../elsewhere"}, "ksp_monitor"),
+    ({"options_file": "more.opts"}, "options_file"),
+    ({"log_view": ""}, "log_view"),
+    ({"mat_view": "binary:matrix.bin"}, "mat_view"),
+])
+def test_petsc_options_that_read_or_write_files_are_refused(options, key):
+    with pytest.raises(InputError, match=rf"petsc_options.{key} = .* read or write a file"):
+        scene_from_dict({"solver": {"method": "petsc", "petsc_options": options}}, "bad.toml")
+
+
 def test_petsc_options_of_the_solver_s_own_kinds_load():
     options = {"ksp_type": "fgmres", "fieldsplit_v_pc_type": "asm",
                "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU"}

@@ -1,4 +1,5 @@
-# fluidsurf: the C++ geometry module (mesh motion, normal update, curvature).
+# fluidsurf: the C++ geometry module (mesh motion, normal update, curvature,
+# surface checks).
 #
 # Two ways in:
 #   * pip (setup.py) configures this with FLUIDSURF_MODULE_OUTPUT_DIR pointing at the
@@ -20,8 +21,10 @@ option(FLUIDSURF_BUILD_TESTS "Build the GoogleTest suite of geometry_cpp" OFF)
 set(FLUIDSURF_MODULE_OUTPUT_DIR "${CMAKE_CURRENT_SOURCE_DIR}/fluidsurf"
     CACHE PATH "Where the compiled _geometry module is written")
 
-# Debian's Eigen and pybind11 only: nothing is downloaded.
+# Debian's Eigen, CGAL (header-only, libcgal-dev) and pybind11 only: nothing is
+# downloaded.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(CGAL 5.5 REQUIRED)
 
 if(FLUIDSURF_BUILD_TESTS)
   enable_testing()

@@ -187,6 +187,21 @@ PYBIND11_MODULE(_geometry, m) {
                s.problem + "', message='" + s.message + "')";
       });
 
+  py::class_<SelfIntersections>(m, "SelfIntersections", "Result of self_intersections")
+      .def_readonly("pairs", &SelfIntersections::pairs)
+      .def_readonly("points", &SelfIntersections::points)
+      .def_readonly("n_degenerate", &SelfIntersections::n_degenerate)
+      .def_readonly("complete", &SelfIntersections::complete)
+      .def("__repr__", [](const SelfIntersections& s) {
+        std::ostringstream os;
+        os << "SelfIntersections(" << s.pairs.rows() << " pair(s)"
+           << (s.complete ? "" : ", incomplete") << ", n_degenerate=" << s.n_degenerate << ")";
+        return os.str();
+      });
+
+  m.attr("MAX_COORDINATE") = kMaxCoordinate;
+  m.attr("DEFAULT_MAX_INTERSECTION_PAIRS") = kDefaultMaxIntersectionPairs;
+
   m.def("move_vertices_inplace",
         [](const py::object& x, const py::object& normal_velocity, const py::object& normals, double tau) {
           auto xm = out_x3(x, "x", -1);
@@ -381,6 +396,13 @@ PYBIND11_MODULE(_geometry, m) {
           return check_surface(in_x3(x, "x", -1), in_cells(cells));
         },
         py::arg("x"), py::arg("cells"), "validate a closed oriented surface");
+
+  m.def("self_intersections",
+        [](const py::object& x, const py::object& cells, std::int64_t max_pairs) {
+          return self_intersections(in_x3(x, "x", -1), in_cells(cells), max_pairs);
+        },
+        py::arg("x"), py::arg("cells"), py::arg("max_pairs") = kDefaultMaxIntersectionPairs,
+        "intersecting cell pairs (CGAL), at most max_pairs of them");
 
   m.def("add_cell_matrices",
         [](const std::vector<std::uintptr_t>& kernels,

@@ -371,6 +371,46 @@ def test_check_surface_from_python():
 
     assert geometry.check_surface(x, np.zeros((0, 3), np.int32)).problem == "empty"
 
+    far = x.copy()
+    far[17, 1] = -1e300  # finite, but its areas and volume are not
+    bad = geometry.check_surface(far, cells)
+    assert bad.problem == "coordinates_too_large"
+    assert bad.message.startswith("vertex 17 has coordinate -1e+300: coordinates beyond 1e+100")
+    assert _geometry.MAX_COORDINATE == 1e100
+
+
+# -- self_intersections (CGAL) through Python ----------------------------------------------
+
+
+def test_self_intersections_from_python():
+    x, cells = icosphere(2)
+    none = _geometry.self_intersections(x, cells)
+    assert none.pairs.shape == (0, 2) and none.points.shape == (0, 3)
+    assert none.complete and none.n_degenerate == 0
+
+    pushed = x.copy()
+    pushed[0] *= -1.5
+    found = _geometry.self_intersections(pushed, cells)
+    assert found.pairs.dtype == np.int32 and found.pairs.shape == (10, 2)
+    assert found.points.shape == (10, 3) and found.complete
+    assert np.all(found.pairs[:, 0] < found.pairs[:, 1])
+    assert np.all(np.diff(found.pairs[:, 0]) >= 0)  # sorted
+    # each pair: one stretched cell of vertex 0, one of its antipode's (vertex 3) fan
+    touches = np.isin(cells[found.pairs], [0]).any(axis=2)
+    assert np.all(touches.sum(axis=1) == 1)
+    assert np.all(np.isin(cells[found.pairs][~touches].reshape(-1, 3), [3]).any(axis=1))
+
+    capped = _geometry.self_intersections(pushed, cells, 3)
+    assert capped.pairs.shape == (3, 2) and not capped.complete
+    with pytest.raises(ValueError, match="max_pairs"):
+        _geometry.self_intersections(pushed, cells, 0)
+    with pytest.raises(ValueError, match="non-finite"):
+        _geometry.self_intersections(np.where(pushed == pushed[5, 0], np.nan, pushed), cells)
+    flipped = cells.copy()
+    flipped[7] = flipped[7, ::-1]
+    with pytest.raises(ValueError, match="cell 7 "):
+        _geometry.self_intersections(x, flipped)
+
 
 # -- quadric-fitted normals ----------------------------------------------------------------
 
@@ -478,8 +518,8 @@ def test_quadric_fit_fallback_matches_reference():
     fitted = geometry.fitted_normals_from_moments(provisional, moments)
     assert np.all(np.isfinite(fitted))
     assert_close(np.linalg.norm(fitted, axis=1), np.ones(4))
-    assert_close(fitted, ref_fitted_normals(provisional, ref_quadric_moments(x, cells, provisional)),
-                 1e-10)
+    reference = ref_fitted_normals(provisional, ref_quadric_moments(x, cells, provisional))
+    assert_close(fitted, reference, 1e-10)
 
 
 def test_fitted_vertex_normals_is_accumulate_plus_finish(jittered):

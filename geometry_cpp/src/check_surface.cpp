@@ -89,6 +89,18 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
     return failed(s, "non_finite_coordinates", os.str());
   }
 
+  // coordinates_too_large (only vertices used by a cell)
+  for (std::int64_t v = 0; v < nv; ++v) {
+    if (!used[v]) continue;
+    Eigen::Index k = 0;
+    const double largest = x.row(v).cwiseAbs().maxCoeff(&k);
+    if (largest <= kMaxCoordinate) continue;
+    std::ostringstream os;
+    os << "vertex " << v << " has coordinate " << x(v, k) << ": coordinates beyond "
+       << kMaxCoordinate << " in magnitude overflow areas and volumes";
+    return failed(s, "coordinates_too_large", os.str());
+  }
+
   // degenerate_triangle
   for (std::int64_t c = 0; c < nc; ++c) {
     const std::int32_t a = cells(c, 0), b = cells(c, 1), d = cells(c, 2);

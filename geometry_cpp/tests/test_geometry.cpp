@@ -316,6 +316,27 @@ TEST(CheckSurface, NonFiniteCoordinates) {
   EXPECT_TRUE(check_surface(u.x, u.cells).ok);
 }
 
+TEST(CheckSurface, CoordinatesTooLarge) {
+  // 1e300 passes the finiteness check but its areas and volume overflow (inf / NaN);
+  // the check names the vertex before the degenerate-triangle check sees a NaN area.
+  Mesh t = tetrahedron();
+  t.x(3, 2) = 1e300;
+  expect_problem(t, "coordinates_too_large", "vertex 3 has coordinate 1e+300");
+  t.x(3, 2) = -2e100;
+  expect_problem(t, "coordinates_too_large", "-2e+100");
+  // At the bound the volume (cubes) is still finite: accepted.
+  const Mesh big{tetrahedron().x * kMaxCoordinate, tetrahedron().cells};
+  const SurfaceCheck s = check_surface(big.x, big.cells);
+  EXPECT_TRUE(s.ok) << s.message;
+  EXPECT_TRUE(std::isfinite(s.signed_volume));
+  EXPECT_GT(s.signed_volume, 0.0);
+  // An unreferenced far vertex is fine.
+  Mesh u = tetrahedron();
+  u.x.conservativeResize(5, 3);
+  u.x.row(4) << 1e300, 0, 0;
+  EXPECT_TRUE(check_surface(u.x, u.cells).ok);
+}
+
 TEST(CheckSurface, DegenerateTriangle) {
   const Mesh t = tetrahedron();
   auto tris = cell_list(t);

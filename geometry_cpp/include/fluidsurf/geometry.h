@@ -404,6 +404,11 @@ MeshMeasures measure_mesh(const Eigen::Ref<const RowMatrixX3d>& x,
 VectorXd triangle_qualities(const Eigen::Ref<const RowMatrixX3d>& x,
                             const Eigen::Ref<const RowMatrixX3i>& cells);
 
+/// Largest coordinate magnitude check_surface accepts. The signed volume sums
+/// x0 . (x1 x x2), cubes of the coordinates: 1e100^3 = 1e300 is still below the largest
+/// double (1.8e308), 1e103^3 is not, and areas (squares) overflow beyond 1e154.
+constexpr double kMaxCoordinate = 1e100;
+
 /// Result of check_surface.
 struct SurfaceCheck {
   bool ok = false;                           ///< all checks passed
@@ -423,6 +428,8 @@ struct SurfaceCheck {
 /// library. Checks, in this order, stopping at the first failure (problem codes):
 ///   "empty" (no cells), "index_out_of_range" (cell index < 0 or >= n_vertices),
 ///   "non_finite_coordinates" (NaN/inf in a vertex used by a cell),
+///   "coordinates_too_large" (|coordinate| > kMaxCoordinate in a vertex used by a cell:
+///   areas and volumes would overflow to inf / NaN),
 ///   "degenerate_triangle" (repeated vertex index, or |T| <= 1e-12 * (longest edge)^2),
 ///   "duplicate_triangle" (two cells with the same vertex set in any order),
 ///   "open_surface" (an undirected edge used by exactly one cell),
@@ -439,5 +446,50 @@ struct SurfaceCheck {
 /// @param[in] cells  shape (n_cells, 3), int32, row-major.
 SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
                            const Eigen::Ref<const RowMatrixX3i>& cells);
+
+// ---------------------------------------------------------------------------------------
+// Self-intersections (CGAL)
+// ---------------------------------------------------------------------------------------
+
+/// Cell pairs: shape (n_pairs, 2), int32, row-major.
+using RowMatrixX2i = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 2, Eigen::RowMajor>;
+
+/// Default cap of self_intersections: enough to name and count a local fold, small enough
+/// that a badly broken mesh costs no more than a healthy one.
+constexpr std::int64_t kDefaultMaxIntersectionPairs = 1000;
+
+/// Result of self_intersections.
+struct SelfIntersections {
+  RowMatrixX2i pairs;             ///< (n_pairs, 2) cells c0 < c1 that intersect, sorted
+  RowMatrixX3d points;            ///< (n_pairs, 3) centroid of each pair's intersection
+  std::int64_t n_degenerate = 0;  ///< cells with collinear vertices (not tested, see below)
+  bool complete = true;           ///< false: stopped after max_pairs pairs, there are more
+};
+
+/// Pairs of triangles of a triangulated surface that intersect each other, other than
+/// neighbours meeting only in their shared vertex or edge, found by
+/// CGAL::Polygon_mesh_processing::self_intersections (CGAL 5.5) on a CGAL::Surface_mesh
+/// with the Exact_predicates_inexact_constructions_kernel: the yes/no decision of each pair
+/// is exact for the given doubles (no tolerance); only `points` are rounded. Two cells
+/// sharing a vertex intersect if one's opposite edge meets the other; two sharing an edge
+/// if they are coplanar and overlap (folded onto each other).
+///
+/// The search (axis-aligned boxes of the cells, then exact triangle tests of the
+/// overlapping boxes) stops once max_pairs pairs are found: `complete` is then false and
+/// `pairs` holds max_pairs of them, so a badly broken mesh costs about as much as a good
+/// one. Cells with collinear vertices (zero area) are counted in n_degenerate and left out
+/// of the search (check_surface refuses them first).
+///
+/// @param[in] x  shape (n_vertices, 3), row-major; vertices used by a cell must be finite.
+/// @param[in] cells  shape (n_cells, 3), int32, row-major. Any triangle mesh whose cells a
+///            halfedge structure can hold (edge-manifold, consistently oriented, no
+///            repeated vertex in a cell: what check_surface accepts); it may be open or
+///            have several components.
+/// @param[in] max_pairs  the cap, >= 1.
+/// @throws std::invalid_argument for bad cell indices, a non-finite coordinate of a used
+///         vertex, max_pairs < 1, or a cell the halfedge structure cannot hold (naming it).
+SelfIntersections self_intersections(const Eigen::Ref<const RowMatrixX3d>& x,
+                                     const Eigen::Ref<const RowMatrixX3i>& cells,
+                                     std::int64_t max_pairs = kDefaultMaxIntersectionPairs);
 
 }  // namespace fluidsurf

@@ -71,7 +71,8 @@ def format_report(report: dict) -> str:
     ]
     if "H_error_l2" in report:
         rows += [
-            ("normal error L2 / max", f"{report['normal_error_l2']:.3e} / {report['normal_error_max']:.3e}"),
+            ("normal error L2 / max",
+             f"{report['normal_error_l2']:.3e} / {report['normal_error_max']:.3e}"),
             ("H error L2 / max", f"{report['H_error_l2']:.3e} / {report['H_error_max']:.3e}"),
             ("K error L2 / max", f"{report['K_error_l2']:.3e} / {report['K_error_max']:.3e}"),
         ]

@@ -3,8 +3,10 @@
 Everything that builds or reads a triangulation runs on rank 0 and produces plain
 arrays (x, cells, optional vertex normals). These are validated by the C++
 `check_surface` *before* dolfinx sees them (dolfinx hangs on out-of-range indices and
-accepts NaNs, degenerate and non-manifold triangles), inward-oriented surfaces are
-flipped with a warning, and only then is the mesh distributed with
+accepts NaNs, degenerate and non-manifold triangles); a surface of several connected
+components and a self-intersecting one (C++ `self_intersections`, CGAL) are refused
+too. Inward-oriented surfaces are flipped with a warning, and only then is the mesh
+distributed with
 `dolfinx.mesh.create_mesh`. A failure on rank 0 is broadcast, so every rank raises
 the same error instead of waiting in a collective call.
 
@@ -19,7 +21,9 @@ Normal sources:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import logging
 import math
 import pathlib
@@ -31,7 +35,7 @@ from dolfinx import cpp
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
-from fluidsurf import geometry
+from fluidsurf import _geometry, geometry
 from fluidsurf.solver import exact
 from fluidsurf.solver.errors import InputError, SurfaceError
 from fluidsurf.solver.metis import partition
@@ -98,12 +102,14 @@ class SurfaceSpec:
         _require(self.h > 0, "h", self.h, "h > 0")
         if self.kind == "sphere":
             _require(self.radius > 0, "radius", self.radius, "radius > 0")
-            _require(self.h <= self.radius / 2, "h", self.h, f"0 < h <= radius/2 = {self.radius / 2}")
+            _require(self.h <= self.radius / 2, "h", self.h,
+                     f"0 < h <= radius/2 = {self.radius / 2}")
         elif self.kind == "ellipsoid":
             for key in ("a", "b", "c"):
                 _require(getattr(self, key) > 0, key, getattr(self, key), f"{key} > 0")
             smallest = min(self.a, self.b, self.c)
-            _require(self.h <= smallest / 2, "h", self.h, f"0 < h <= min(a, b, c)/2 = {smallest / 2}")
+            _require(self.h <= smallest / 2, "h", self.h,
+                     f"0 < h <= min(a, b, c)/2 = {smallest / 2}")
         elif self.kind == "torus":
             _require(self.R > 0, "R", self.R, "R > 0")
             _require(0 < self.r < self.R, "r", self.r, f"0 < r < R = {self.R}")
@@ -254,20 +260,72 @@ def build_gmsh_surface(spec: SurfaceSpec) -> RawSurface:
 # -- files --------------------------------------------------------------------------
 
 
+def _truncated_header(file: pathlib.Path) -> str | None:
+    """Why meshio 5.0 would hang on this file, or None.
+
+    Its OFF and PLY readers skip blank lines up to the next significant one with
+    `while True: readline()`, which at the end of the file never ends: an OFF file that
+    stops after `OFF`, a PLY file without `end_header`. Both headers are at the top.
+    """
+    suffix = file.suffix.lower()
+    if suffix not in (".off", ".ply"):
+        return None
+    with open(file, "rb") as stream:
+        head = stream.read(1 << 16)
+    lines = [line.strip() for line in head.splitlines()]
+    if suffix == ".off":
+        if lines and lines[0] == b"OFF" and not any(
+                line and not line.startswith(b"#") for line in lines[1:]):
+            return "truncated: nothing after the OFF line (expected vertex and face counts)"
+    elif lines and lines[0] == b"ply" and b"end_header" not in lines:
+        return "truncated: the PLY header has no end_header line"
+    return None
+
+
+def _meshio_read(file: pathlib.Path):
+    """meshio.read, every failure a SurfaceError with the reader's words.
+
+    meshio 5.0 prints a reader's ReadError, then calls sys.exit(1); other readers raise
+    ValueError, IndexError, ... on a truncated file. What meshio prints is captured (it
+    would land on the terminal before fluidsurf's message) and its first line, or the
+    exception's text, kept for the message.
+    """
+    import meshio
+
+    truncated = _truncated_header(file)
+    if truncated:
+        raise SurfaceError(truncated)
+    printed = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+            return meshio.read(str(file))
+    except (Exception, SystemExit) as error:
+        said = [line.strip().removeprefix("Error: ")
+                for line in printed.getvalue().splitlines() if line.strip()]
+        reason = (str(error) if isinstance(error, Exception) and str(error)
+                  else said[0] if said else type(error).__name__)
+        raise SurfaceError(f"cannot read it as a surface mesh ({reason})") from None
+
+
 def read_surface_file(path: str) -> RawSurface:
-    """Read a closed triangulated surface: .msh through gmsh, other formats by meshio."""
+    """Read a closed triangulated surface: .msh through gmsh, other formats by meshio.
+
+    Raises:
+        SurfaceError: naming the file, for a missing, empty or unreadable file (whatever
+            the reader raised, meshio's sys.exit included) or one without triangles.
+    """
     file = pathlib.Path(path)
     if not file.is_file():
         raise SurfaceError(f"{path}: no such file")
+    if file.stat().st_size == 0:
+        raise SurfaceError(f"{path}: the file is empty")
     try:
         if file.suffix == ".msh":
             with _GmshSession() as gmsh:
                 gmsh.merge(str(file))
                 _, x, cells = _gmsh_triangles(gmsh)
         else:
-            import meshio
-
-            data = meshio.read(str(file))
+            data = _meshio_read(file)
             blocks = [block.data for block in data.cells if block.type == "triangle"]
             others = sorted({block.type for block in data.cells} - {"triangle", "vertex", "line"})
             if others:
@@ -278,8 +336,9 @@ def read_surface_file(path: str) -> RawSurface:
             cells = np.concatenate(blocks).astype(np.int64)
     except SurfaceError as error:
         raise SurfaceError(f"{path}: {error}") from None
-    except Exception as error:  # readers raise anything from KeyError to ReadError
-        raise SurfaceError(f"{path}: cannot read it as a surface mesh ({error})") from None
+    except (Exception, SystemExit) as error:  # anything from KeyError to ReadError
+        raise SurfaceError(f"{path}: cannot read it as a surface mesh "
+                           f"({str(error) or type(error).__name__})") from None
     if x.ndim != 2 or x.shape[1] not in (2, 3):
         raise SurfaceError(f"{path}: points have shape {x.shape}, expected (n, 3)")
     if x.shape[1] == 2:
@@ -308,6 +367,7 @@ def _merge_coincident_vertices(raw: RawSurface, source: str) -> RawSurface:
 PROBLEM_NAMES = {
     "index_out_of_range": "vertex index out of range",
     "non_finite_coordinates": "non-finite coordinates",
+    "coordinates_too_large": "coordinates too large",
     "degenerate_triangle": "degenerate triangle",
     "duplicate_triangle": "duplicate triangle",
     "open_surface": "open surface (boundary edges)",
@@ -318,13 +378,50 @@ PROBLEM_NAMES = {
 }
 
 
+def find_self_intersections(x: np.ndarray, cells: np.ndarray,
+                            max_pairs: int = _geometry.DEFAULT_MAX_INTERSECTION_PAIRS
+                            ) -> _geometry.SelfIntersections:
+    """The C++ `self_intersections` (CGAL): intersecting cell pairs, at most max_pairs.
+
+    Pairs of neighbours that only share their vertex or edge do not count. Measured
+    2026-12-18 (one process, 2 shared cores, gmsh spheres): 3.8 ms at h = 0.1 (3,086
+    cells), 15 ms at h = 0.05 (12,096), 77 ms at h = 0.025 (47,852), twice
+    check_surface and far less than gmsh's meshing; a mesh with a few pairs costs the
+    same, and the cap keeps a badly broken one from costing more.
+    """
+    return _geometry.self_intersections(np.ascontiguousarray(x, dtype=np.float64),
+                                        np.ascontiguousarray(cells, dtype=np.int32),
+                                        max_pairs)
+
+
+def describe_self_intersections(found: _geometry.SelfIntersections,
+                                name_cells: bool = True) -> str | None:
+    """'N pairs of triangles intersect (cells a and b, at (x, y, z))', or None if none.
+
+    The location is the centroid of the first pair's intersection; name_cells=False
+    leaves the cell indices out (a distributed mesh's gathered numbering means nothing
+    to the user). A capped search says "at least N".
+    """
+    n = len(found.pairs)
+    if not n:
+        return None
+    where = "(" + ", ".join(f"{c:.4g}" for c in found.points[0]) + ")"
+    first, second = (int(c) for c in found.pairs[0])
+    example = f"cells {first} and {second}, at {where}" if name_cells else f"one at {where}"
+    if found.complete:
+        return f"{n} pair{'s' if n > 1 else ''} of triangles intersect ({example})"
+    return f"at least {n} pairs of triangles intersect ({example}; the search stops at {n})"
+
+
 def validate_surface(raw: RawSurface, source: str) -> RawSurface:
     """Check a triangulation before dolfinx; flip inward ones, drop unused vertices.
 
     Raises:
         SurfaceError: naming the source and the first problem found (index out of
-            range, non-finite coordinates, degenerate or duplicate triangles, open,
-            non-manifold or inconsistently oriented surfaces).
+            range, non-finite or too large coordinates, degenerate or duplicate
+            triangles, open, non-manifold or inconsistently oriented surfaces; then
+            triangles that intersect each other, named by their 0-based indices in the
+            input's order; then several connected components).
     """
     cells = np.asarray(raw.cells)
     if cells.ndim != 2 or cells.shape[1] != 3:
@@ -340,6 +437,18 @@ def validate_surface(raw: RawSurface, source: str) -> RawSurface:
     if not check.ok:
         name = PROBLEM_NAMES.get(check.problem, check.problem)
         raise SurfaceError(f"{source}: {name}: {check.message}")
+    try:
+        intersections = describe_self_intersections(find_self_intersections(x, cells))
+    except ValueError as error:  # not expected after check_surface: still named
+        raise SurfaceError(f"{source}: cannot search it for self-intersections ({error})") \
+            from None
+    if intersections:
+        of = f" of {check.n_components} connected components" if check.n_components > 1 else ""
+        raise SurfaceError(f"{source}: self-intersecting surface{of}: {intersections}")
+    if check.n_components != 1:
+        raise SurfaceError(f"{source}: {check.n_components} connected components; fluidsurf "
+                           "simulates one closed surface (put each component in a file of "
+                           "its own)")
     normals = raw.normals
     if check.n_unreferenced_vertices:
         used = np.zeros(len(x), dtype=bool)

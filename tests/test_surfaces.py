@@ -2,14 +2,18 @@
 
 import json
 import pathlib
+import re
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 
 from conftest import FLUIDSURF, cached_surface, mpirun_command, run_command
 from fluidsurf.solver.errors import InputError, SurfaceError
 from fluidsurf.solver.surface_report import REPORT_KEYS, ERROR_KEYS, surface_report
-from fluidsurf.solver.surfaces import SurfaceSpec, build_raw_surface, validate_surface, RawSurface
+from fluidsurf.solver.surfaces import (RawSurface, SurfaceSpec, build_raw_surface, create_surface,
+                                       find_self_intersections, read_surface_file,
+                                       validate_surface)
 
 TETRAHEDRON_X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRAHEDRON_CELLS = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
@@ -46,7 +50,8 @@ BAD_SURFACES = {
         np.vstack([TETRAHEDRON_X, [2.0, 0, 0]]), np.vstack([TETRAHEDRON_CELLS, [0, 1, 4]]),
         "degenerate"),
     "duplicate_triangle": (
-        TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS, TETRAHEDRON_CELLS[1, [1, 2, 0]]]), "duplicate"),
+        TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS, TETRAHEDRON_CELLS[1, [1, 2, 0]]]),
+        "duplicate"),
     "index_out_of_range": (TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS[:3], [1, 2, 7]]), "range"),
     "negative_index": (TETRAHEDRON_X, np.vstack([TETRAHEDRON_CELLS[:3], [1, 2, -1]]), "range"),
     "non_finite_coordinates": (
@@ -186,3 +191,123 @@ def test_msh_and_meshio_files_round_trip(tmp_path):
         for key in ("area", "volume", "h_max", "h_mean"):
             assert read[key] == pytest.approx(built[key], rel=1e-12)
         assert "H_error_l2" not in read
+
+
+# -- self-intersections, components, huge coordinates, unreadable files -------------------
+
+
+def icosphere(levels: int = 2):
+    """The subdivided icosahedron of test_geometry_kernels (outward, unit sphere)."""
+    from test_geometry_kernels import icosphere as build
+
+    return build(levels)
+
+
+def sphere_pushed_through():
+    """An icosphere whose vertex 0 goes through the centre to beyond the antipode."""
+    x, cells = icosphere()
+    x = x.copy()
+    x[0] *= -1.5
+    return x, cells
+
+
+def two_spheres(shift):
+    x, cells = icosphere()
+    return np.vstack([x, x + shift]), np.vstack([cells, cells + len(x)])
+
+
+INTERSECTING = {
+    "pushed_vertex": (sphere_pushed_through, "self-intersecting surface: 10 pairs"),
+    "overlapping_spheres": (lambda: two_spheres([0.5, 0.2, 0.0]),
+                            "self-intersecting surface of 2 connected components: "),
+}
+
+
+@pytest.mark.parametrize("case", sorted(INTERSECTING))
+def test_self_intersecting_files_are_refused(tmp_path, case):
+    make, words = INTERSECTING[case]
+    x, cells = make()
+    path = write_off(tmp_path / f"{case}.off", x, cells)
+    with pytest.raises(SurfaceError) as error:
+        create_surface(SurfaceSpec(kind="file", path=str(path)), MPI.COMM_SELF)
+    message = str(error.value)
+    assert message.startswith(f"{path}: {words}"), message
+    # one pair named by its cells and where they meet
+    match = re.search(r"\(cells (\d+) and (\d+), at \(([^)]*)\)\)$", message)
+    assert match, message
+    first, second = int(match.group(1)), int(match.group(2))
+    point = np.array([float(c) for c in match.group(3).split(",")])
+    for cell in (first, second):  # the point is in both triangles' planes and boxes
+        corners = x[cells[cell]]
+        normal = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+        assert abs(np.dot(point - corners[0], normal / np.linalg.norm(normal))) < 1e-3
+        assert np.all(point > corners.min(axis=0) - 1e-3)
+        assert np.all(point < corners.max(axis=0) + 1e-3)
+
+    result = run_command([FLUIDSURF, "surface", str(path)], timeout=120)
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0] == f"fluidsurf: error: {message}", result.stderr
+
+
+def test_the_unmoved_sphere_and_every_builder_pass_the_self_intersection_check(tmp_path):
+    x, cells = icosphere()
+    raw = validate_surface(RawSurface(x=x, cells=cells, normals=None), "sphere.off")
+    assert raw.check.n_components == 1
+    for kind in ("sphere", "torus", "perturbed-sphere", "ellipsoid"):
+        raw = build_raw_surface(SurfaceSpec(kind=kind, h=0.1))
+        assert len(find_self_intersections(raw.x, raw.cells).pairs) == 0
+
+
+def test_several_components_are_refused(tmp_path):
+    x, cells = two_spheres([3.0, 0.0, 0.0])  # disjoint: no intersection
+    path = write_off(tmp_path / "two.off", x, cells)
+    with pytest.raises(SurfaceError, match=re.escape(
+            f"{path}: 2 connected components; fluidsurf simulates one closed surface")):
+        build_raw_surface(SurfaceSpec(kind="file", path=str(path)))
+    result = run_command([FLUIDSURF, "surface", str(path)], timeout=120)
+    assert result.returncode == 2 and "2 connected components" in result.stderr
+    assert "genus" not in result.stdout
+
+
+def test_huge_coordinates_are_named_before_they_make_nan_areas():
+    x = TETRAHEDRON_X.copy()
+    x[3, 2] = 1e300
+    with pytest.raises(SurfaceError) as error:
+        validate_surface(RawSurface(x=x, cells=TETRAHEDRON_CELLS, normals=None), "big.off")
+    assert str(error.value) == ("big.off: coordinates too large: vertex 3 has coordinate "
+                                "1e+300: coordinates beyond 1e+100 in magnitude overflow "
+                                "areas and volumes")
+    # 1e100 itself is fine: the volume 1e300 / 6 is still a double
+    raw = validate_surface(RawSurface(x=TETRAHEDRON_X * 1e100, cells=TETRAHEDRON_CELLS,
+                                      normals=None), "large.off")
+    assert raw.check.signed_volume == pytest.approx(1e300 / 6)
+
+
+UNREADABLE = {
+    "empty.off": "", "empty.obj": "", "empty.stl": "", "empty.msh": "", "empty.vtu": "",
+    "header_only.off": "OFF\n",  # meshio's reader loops forever on it
+    "counts_only.off": "OFF\n4 4 0\n",
+    "truncated.off": "OFF\n4 4 0\n0 0 0\n1 0 0\n",
+    "blank.off": "\n \n",
+    "truncated.stl": "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n",
+    "truncated.ply": "ply\nformat ascii 1.0\nelement vertex 4\n",  # no end_header: hangs too
+    "truncated.vtu": '<?xml version="1.0"?>\n<VTKFile type="UnstructuredGrid"',
+    "truncated.msh": "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 4 1 4\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(UNREADABLE))
+def test_empty_and_truncated_files_are_surface_errors(tmp_path, name):
+    path = tmp_path / name
+    path.write_text(UNREADABLE[name])
+    with pytest.raises(SurfaceError, match=re.escape(f"{path}: ")):
+        read_surface_file(str(path))
+    result = run_command([FLUIDSURF, "surface", str(path)], timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"fluidsurf: error: {path}: "), \
+        result.stderr
+    assert result.stdout == ""
+    if not UNREADABLE[name]:
+        assert lines[0].endswith("the file is empty")

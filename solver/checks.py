@@ -11,6 +11,9 @@ when a threshold of the scene's `[checks]` section is crossed. Every rank takes 
 same decision (the values are reduced before deciding). Coming within `warn_fraction`
 of a threshold gives one warning per check, printed by rank 0 like the progress lines
 (`fluidsurf: warning: step ...`, also with --quiet) and kept in provenance.json.
+`check_measures(row)`, called at every output step before the row is written, also
+looks for triangles that intersect each other (the whole surface gathered on rank 0,
+CGAL through the C++ `self_intersections`; the decision broadcast).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ import numpy as np
 from mpi4py import MPI
 
 from fluidsurf import geometry
+from fluidsurf.solver.surface_report import gather_vertex_data
+from fluidsurf.solver.surfaces import describe_self_intersections, find_self_intersections
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +46,15 @@ class Checks:
             "multiplier" or "penalty".
         warn_fraction: one warning per check once a value passes warn_fraction x a
             maximum, or a minimum / warn_fraction (1: no warnings).
+        self_intersection: at every output step (`check_measures`), fail if two
+            triangles that are not neighbours intersect: a fold through the surface, which
+            the per-cell checks cannot see (a vertex pushed through the opposite side
+            keeps its triangles' quality and orientation). Gathered on rank 0, checked by
+            CGAL; measured 2026-12-18 on one process (2 shared cores): the search alone
+            3.8 / 15 / 77 ms on gmsh spheres at h = 0.1 / 0.05 / 0.025 (3,086 / 12,096 /
+            47,852 cells); on perturbed_sphere at the paper's h = 4.68e-2 (13,808 cells)
+            gather and search 18 ms against 0.075 s per step, i.e. 2.4 % of the run
+            with output.every = 10 (24 % at every = 1). false turns it off.
 
     Inverted triangles (a cell whose unit normal has a negative dot product with its
     normal at the previous step) and non-finite x, V, v, p are always failures.
@@ -93,6 +107,7 @@ class Checks:
     max_area_error: float = 0.1
     max_volume_error: float = 0.1
     warn_fraction: float = 0.7
+    self_intersection: bool = True
 
 
 def _failure(message: str):
@@ -138,6 +153,7 @@ class SurfaceChecker:
         self._previous_normals = None  # the owned cells' normals at the last call
         self._flipped_local = np.empty(0, dtype=np.int64)
         self._geometry_checked = False
+        self._intersections_checked = False
 
     # -- the values ------------------------------------------------------------------
 
@@ -206,9 +222,33 @@ class SurfaceChecker:
         return values
 
     def check_measures(self, row: dict) -> None:
-        """A measures row with non-finite energies or area is a failure too."""
-        if self.checks.enabled and not all(math.isfinite(row[k]) for k in ("E_N", "E_T", "area")):
+        """At an output step (collective): a measures row with non-finite energies or area
+        is a failure, and so is a surface whose triangles intersect each other
+        ([checks] self_intersection; a fixed surface is checked once)."""
+        if not self.checks.enabled:
+            return
+        if not all(math.isfinite(row[k]) for k in ("E_N", "E_T", "area")):
             self._fail("non-finite measures (E_N, E_T or the area)")
+        if self.checks.self_intersection and (self.evolving or not self._intersections_checked):
+            found = self._self_intersections()
+            self._intersections_checked = True
+            if found:
+                self._fail(f"the surface intersects itself: {found} ([checks] "
+                           "self_intersection = true)")
+
+    def _self_intersections(self) -> str | None:
+        """The self-intersections of the whole current surface, described (the same on
+        every rank), or None: gathered and searched on rank 0, the answer broadcast."""
+        gathered = gather_vertex_data(self.simulation.surface, {})
+        found = None
+        if self.comm.rank == 0:
+            x, cells, _ = gathered
+            try:
+                found = describe_self_intersections(find_self_intersections(x, cells),
+                                                    name_cells=False)
+            except ValueError as error:  # e.g. a non-finite vertex: still one decision
+                found = f"the self-intersection search failed ({error})"
+        return self.comm.bcast(found, root=0)
 
     def _where(self) -> str:
         simulation = self.simulation

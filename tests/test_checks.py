@@ -8,6 +8,7 @@ import csv
 import dataclasses
 import json
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -190,8 +191,8 @@ def test_a_warning_is_printed_once_per_check(sphere, capsys):
 def test_each_threshold_names_itself(sphere, change, words):
     checker = SurfaceChecker(dataclasses.replace(Checks(), **change), sphere)
     key = next(iter(change))
-    with pytest.raises(SimulationFailure, match=rf"step 0 \(t = 0\): {words} .* \[checks\] "
-                                                 rf"{key} = "):
+    with pytest.raises(SimulationFailure,
+                       match=rf"step 0 \(t = 0\): {words} .* \[checks\] {key} = "):
         checker.check()
     assert SurfaceChecker(dataclasses.replace(Checks(), enabled=False, **change),
                           sphere).check() == {}
@@ -224,3 +225,77 @@ def test_non_finite_values_are_a_failure(sphere, field):
     with pytest.raises(SimulationFailure, match=rf"step 0 \(t = 0\): {count} non-finite "
                                                 r"value\(s\) in x, V, v, p or the normals"):
         checker.check()
+
+
+# -- self-intersection at the output steps -----------------------------------------------
+
+def push_through(simulation, input_vertex: int = 5) -> np.ndarray:
+    """Move one vertex (its input index) through the centre to beyond the opposite side,
+    on every rank that holds it; returns where it went."""
+    vertex_geometry = simulation.geometry
+    x = vertex_geometry.x.copy()
+    here = vertex_geometry.input_indices() == input_vertex
+    x[here] *= -1.5
+    vertex_geometry.set_coordinates(x)
+    return x[here][0] if here.any() else None
+
+
+def test_a_surface_through_itself_fails_at_an_output_step(sphere):
+    checker = SurfaceChecker(Checks(), sphere)
+    checker.check_measures(sphere.measures())  # the sphere as built passes
+    where = push_through(sphere)
+    row = sphere.measures()
+    with pytest.raises(SimulationFailure) as failure:
+        checker.check_measures(row)
+    message = str(failure.value)
+    assert re.match(r"step 0 \(t = 0\): the surface intersects itself: \d+ pairs? of "
+                    r"triangles intersect \(one at \([^)]*\)\) \(\[checks\] "
+                    r"self_intersection = true\)$", message), message
+    point = np.array([float(c) for c in re.search(r"one at \(([^)]*)\)", message).group(1)
+                      .split(",")])
+    # on the far side, where the vertex went through the surface
+    assert np.dot(point, where / np.linalg.norm(where)) > 0.7
+    # off: no failure
+    SurfaceChecker(Checks(self_intersection=False), sphere).check_measures(row)
+    SurfaceChecker(Checks(enabled=False), sphere).check_measures(row)
+
+
+def test_self_intersection_is_a_checks_key():
+    assert Checks().self_intersection is True
+    assert scene_from_dict({"checks": {"self_intersection": False}}).checks.self_intersection \
+        is False
+    with pytest.raises(InputError, match=r"\[checks\] self_intersection = 1 has the wrong type"):
+        scene_from_dict({"checks": {"self_intersection": 1}})
+
+
+TWO_RANKS_PUSH = """
+import re
+from mpi4py import MPI
+from fluidsurf.solver.checks import Checks, SurfaceChecker
+from fluidsurf.solver.scene import scene_from_dict
+from fluidsurf.solver.simulation import Simulation, SimulationFailure
+import test_checks
+
+simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.3}}),
+                        MPI.COMM_WORLD)
+checker = SurfaceChecker(Checks(), simulation)
+checker.check_measures(simulation.measures())
+test_checks.push_through(simulation)
+try:
+    checker.check_measures(simulation.measures())
+    print(f"rank {MPI.COMM_WORLD.rank}: passed", flush=True)
+except SimulationFailure as error:
+    print(f"rank {MPI.COMM_WORLD.rank}: {error}", flush=True)
+"""
+
+
+@pytest.mark.mpi
+def test_two_ranks_fail_on_the_same_self_intersection(tmp_path):
+    result = run_command(mpirun_command(2) + [sys.executable, "-c", TWO_RANKS_PUSH],
+                         timeout=180, cwd=str(ROOT / "tests"))
+    assert result.returncode == 0, result.stderr[-3000:]
+    # (mpirun may join the two ranks' lines)
+    said = dict(re.findall(r"rank (\d): (.*?(?:passed|self_intersection = true\)))",
+                           result.stdout))
+    assert sorted(said) == ["0", "1"], result.stdout
+    assert said["0"] == said["1"] and "the surface intersects itself" in said["0"], said

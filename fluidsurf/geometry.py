@@ -39,6 +39,7 @@ __all__ = [
     "Curvature",
     "MeshMeasures",
     "NormalWeighting",
+    "SelfIntersections",
     "SurfaceCheck",
     "QUADRIC_FIT_RCOND",
     "QUADRIC_MOMENT_COLUMNS",
@@ -59,6 +60,7 @@ __all__ = [
     "normalize_rows_inplace",
     "quadric_fit_frame",
     "recover_scalar_gradient",
+    "self_intersections",
     "tangent_frames",
     "tangential_motion_element_systems",
     "triangle_qualities",
@@ -75,6 +77,12 @@ MeshMeasures = _g.MeshMeasures
 (``inf`` for no cells), ``edge_count`` (3 n_cells), ``n_cells`` over the given cells."""
 SurfaceCheck = _g.SurfaceCheck
 """Result of :func:`check_surface`."""
+SelfIntersections = _g.SelfIntersections
+"""Result of :func:`self_intersections`: ``pairs`` (k, 2) int32 cell pairs (sorted,
+``c0 < c1``), ``points`` (k, 3) the centroid of each pair's intersection,
+``n_degenerate`` (cells with collinear vertices, left out of the search) and
+``complete`` (false: the search stopped at ``max_pairs``)."""
+DEFAULT_MAX_INTERSECTION_PAIRS: int = _g.DEFAULT_MAX_INTERSECTION_PAIRS
 NormalWeighting = _g.NormalWeighting
 """``NormalWeighting.area`` or ``NormalWeighting.angle``."""
 
@@ -464,6 +472,19 @@ def check_surface(x: npt.ArrayLike, cells: npt.ArrayLike) -> SurfaceCheck:
     (inward surfaces are not rejected).
     """
     return _g.check_surface(_coords(x), _cells(cells))
+
+
+def self_intersections(x: npt.ArrayLike, cells: npt.ArrayLike,
+                       max_pairs: int = DEFAULT_MAX_INTERSECTION_PAIRS) -> SelfIntersections:
+    """The pairs of triangles of a serial surface that intersect (CGAL's
+    Polygon_mesh_processing::self_intersections), at most ``max_pairs``.
+
+    Neighbours that only share their vertex or edge do not count. Measured 2026-12-18
+    (one process, 2 shared cores, gmsh spheres): 3.8 ms at h = 0.1 (3,086 cells), 15 ms
+    at h = 0.05 (12,096), 77 ms at h = 0.025 (47,852), about twice check_surface; a
+    mesh with a few pairs costs the same, and the cap keeps a badly broken one cheap.
+    """
+    return _g.self_intersections(_coords(x), _cells(cells), max_pairs)
 
 
 # -- cell-matrix scatter (assembly's inner loop) ---------------------------------------------

@@ -26,7 +26,7 @@ from mpi4py import MPI
 
 from fluidsurf import geometry
 from fluidsurf.solver.surface_report import gather_vertex_data
-from fluidsurf.solver.surfaces import describe_self_intersections, find_self_intersections
+from fluidsurf.solver.surfaces import describe_self_intersections
 
 
 @dataclasses.dataclass(frozen=True)
@@ -244,7 +244,7 @@ class SurfaceChecker:
         if self.comm.rank == 0:
             x, cells, _ = gathered
             try:
-                found = describe_self_intersections(find_self_intersections(x, cells),
+                found = describe_self_intersections(geometry.self_intersections(x, cells),
                                                     name_cells=False)
             except ValueError as error:  # e.g. a non-finite vertex: still one decision
                 found = f"the self-intersection search failed ({error})"

@@ -9,8 +9,8 @@
     [output]     every, pvd_every, plots, checkpoint, max_frames
     [solver]     method, rtol, refactor_iterations, petsc_options
     [checks]     enabled, min_quality, max_normal_drift_deg, max_area_error,
-                 max_volume_error, warn_fraction   (solver/checks.py: a run whose surface
-                 breaks down stops with status "failed")
+                 max_volume_error, warn_fraction, self_intersection   (solver/checks.py:
+                 a run whose surface breaks down stops with status "failed")
 
 Unknown sections and keys, wrong types, out-of-range values and non-finite floats
 (TOML reads inf and nan: every float key, [surface] and [initial] axis included, must

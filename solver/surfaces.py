@@ -35,7 +35,7 @@ from dolfinx import cpp
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
-from fluidsurf import _geometry, geometry
+from fluidsurf import geometry
 from fluidsurf.solver import exact
 from fluidsurf.solver.errors import InputError, SurfaceError
 from fluidsurf.solver.metis import partition
@@ -378,23 +378,7 @@ PROBLEM_NAMES = {
 }
 
 
-def find_self_intersections(x: np.ndarray, cells: np.ndarray,
-                            max_pairs: int = _geometry.DEFAULT_MAX_INTERSECTION_PAIRS
-                            ) -> _geometry.SelfIntersections:
-    """The C++ `self_intersections` (CGAL): intersecting cell pairs, at most max_pairs.
-
-    Pairs of neighbours that only share their vertex or edge do not count. Measured
-    2026-12-18 (one process, 2 shared cores, gmsh spheres): 3.8 ms at h = 0.1 (3,086
-    cells), 15 ms at h = 0.05 (12,096), 77 ms at h = 0.025 (47,852), twice
-    check_surface and far less than gmsh's meshing; a mesh with a few pairs costs the
-    same, and the cap keeps a badly broken one from costing more.
-    """
-    return _geometry.self_intersections(np.ascontiguousarray(x, dtype=np.float64),
-                                        np.ascontiguousarray(cells, dtype=np.int32),
-                                        max_pairs)
-
-
-def describe_self_intersections(found: _geometry.SelfIntersections,
+def describe_self_intersections(found: geometry.SelfIntersections,
                                 name_cells: bool = True) -> str | None:
     """'N pairs of triangles intersect (cells a and b, at (x, y, z))', or None if none.
 
@@ -438,7 +422,7 @@ def validate_surface(raw: RawSurface, source: str) -> RawSurface:
         name = PROBLEM_NAMES.get(check.problem, check.problem)
         raise SurfaceError(f"{source}: {name}: {check.message}")
     try:
-        intersections = describe_self_intersections(find_self_intersections(x, cells))
+        intersections = describe_self_intersections(geometry.self_intersections(x, cells))
     except ValueError as error:  # not expected after check_surface: still named
         raise SurfaceError(f"{source}: cannot search it for self-intersections ({error})") \
             from None

@@ -9,11 +9,11 @@ import pytest
 from mpi4py import MPI
 
 from conftest import FLUIDSURF, cached_surface, mpirun_command, run_command
+from fluidsurf import geometry
 from fluidsurf.solver.errors import InputError, SurfaceError
 from fluidsurf.solver.surface_report import REPORT_KEYS, ERROR_KEYS, surface_report
 from fluidsurf.solver.surfaces import (RawSurface, SurfaceSpec, build_raw_surface, create_surface,
-                                       find_self_intersections, read_surface_file,
-                                       validate_surface)
+                                       read_surface_file, validate_surface)
 
 TETRAHEDRON_X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRAHEDRON_CELLS = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
@@ -256,7 +256,7 @@ def test_the_unmoved_sphere_and_every_builder_pass_the_self_intersection_check(t
     assert raw.check.n_components == 1
     for kind in ("sphere", "torus", "perturbed-sphere", "ellipsoid"):
         raw = build_raw_surface(SurfaceSpec(kind=kind, h=0.1))
-        assert len(find_self_intersections(raw.x, raw.cells).pairs) == 0
+        assert len(geometry.self_intersections(raw.x, raw.cells).pairs) == 0
 
 
 def test_several_components_are_refused(tmp_path):

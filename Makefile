@@ -19,7 +19,8 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-h5py \
 	python3-matplotlib python3-scipy python3-pytest python3-venv python3-pip \
 	python3-setuptools python3-wheel python3-pybind11 pybind11-dev libeigen3-dev \
-	libgtest-dev libcgal-dev cmake g++ make openmpi-bin git libopenblas0-pthread libmetis5
+	libgtest-dev libcgal-dev cmake g++ make openmpi-bin git libopenblas0-pthread libmetis5 \
+	python3-vtk9
 
 CPP_SOURCES := CMakeLists.txt $(shell find geometry_cpp -type f 2>/dev/null)
 

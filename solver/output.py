@@ -1,4 +1,6 @@
-"""Writing surfaces and fields: dolfinx writers in parallel, meshio formats via rank 0."""
+"""Writing surfaces and fields (`fluidsurf surface --out`): .pvd and .vtu by fluidsurf's
+VTK writer (solver/vtk_output.py: plain triangles, each vertex once per piece, with
+vertex_id), .xdmf by dolfinx, both in parallel; other meshio formats via rank 0."""
 
 from __future__ import annotations
 
@@ -10,16 +12,18 @@ from dolfinx import fem, io
 from fluidsurf.solver.errors import InputError
 from fluidsurf.solver.surfaces import Surface
 
-DOLFINX_SUFFIXES = (".xdmf", ".pvd")
-MESHIO_SUFFIXES = (".vtu", ".vtk", ".msh", ".obj", ".off", ".ply", ".stl")
+DOLFINX_SUFFIXES = (".xdmf",)
+VTK_SUFFIXES = (".pvd", ".vtu")
+MESHIO_SUFFIXES = (".vtk", ".msh", ".obj", ".off", ".ply", ".stl")
+SUFFIXES = DOLFINX_SUFFIXES + VTK_SUFFIXES + MESHIO_SUFFIXES
 
 
 def check_output_path(path: str) -> pathlib.Path:
     """Reject an output path whose format fluidsurf cannot write, before any work."""
     target = pathlib.Path(path)
-    if target.suffix not in DOLFINX_SUFFIXES + MESHIO_SUFFIXES:
+    if target.suffix not in SUFFIXES:
         raise InputError(f"--out {path}: unknown format {target.suffix!r}; allowed "
-                         + ", ".join(DOLFINX_SUFFIXES + MESHIO_SUFFIXES))
+                         + ", ".join(SUFFIXES))
     if not target.parent.exists():
         raise InputError(f"--out {path}: folder {target.parent} does not exist")
     return target
@@ -43,28 +47,40 @@ def vertex_functions(surface: Surface, fields: dict[str, np.ndarray]) -> list[fe
 
 
 def write_surface(path: str, surface: Surface, fields: dict[str, np.ndarray]) -> None:
-    """Write the surface with vertex fields; collective on the surface's communicator."""
+    """Write the surface with vertex fields (local arrays in P1 dof order); collective
+    on the surface's communicator.
+
+    .pvd: a series of one frame at t = 0 (X.pvd, X000000.pvtu, X_pR_000000.vtu, a piece
+    per rank); .vtu: the whole surface in one file, vertices in the input numbering
+    (vertex_id); .xdmf: dolfinx; other formats: meshio on rank 0.
+    """
     target = check_output_path(path)
     mesh = surface.mesh
-    if target.suffix in DOLFINX_SUFFIXES:
+    if target.suffix == ".xdmf":
         functions = vertex_functions(surface, fields)
-        if target.suffix == ".xdmf":
-            with io.XDMFFile(mesh.comm, str(target), "w") as file:
-                file.write_mesh(mesh)
-                for function in functions:
-                    file.write_function(function)
-        else:
-            with io.VTKFile(mesh.comm, str(target), "w") as file:
-                file.write_function(functions, 0.0)
+        with io.XDMFFile(mesh.comm, str(target), "w") as file:
+            file.write_mesh(mesh)
+            for function in functions:
+                file.write_function(function)
+        return
+    if target.suffix == ".pvd":
+        from fluidsurf.solver.vtk_output import SurfaceSeries
+
+        SurfaceSeries(target.parent, surface, target.stem).write(0.0, fields)
         return
     from fluidsurf.solver.surface_report import gather_vertex_data
 
     gathered = gather_vertex_data(surface, fields)
     if gathered is None:
         return
+    x, cells, values = gathered
+    if target.suffix == ".vtu":
+        from fluidsurf.solver.vtk_output import write_vtu
+
+        write_vtu(target, x, cells, {**values, "vertex_id": np.arange(len(x))})
+        return
     import meshio
 
-    x, cells, values = gathered
     mesh = meshio.Mesh(x, [("triangle", cells)], point_data=values)
     if target.suffix == ".msh":
         # meshio maps .msh to ANSYS by default; gmsh's ASCII 2.2 is what gmsh reads back.

@@ -1,7 +1,10 @@
 """What a run leaves in its output folder.
 
     measures.csv      a row per output step (MEASURE_COLUMNS, then extras), flushed
-    surface.pvd       ParaView series of the moving surface with V, v, p, H, nu
+    surface.pvd       ParaView series of the moving surface (solver/vtk_output.py): a
+                      frame surfaceNNNNNN.pvtu per output step listing one piece
+                      surface_pR_NNNNNN.vtu per rank (triangles, V, v, p, H, nu, vertex_id),
+                      the index rewritten atomically after every frame
     state.npz         the last good state, everything a restart needs (solver/restart.py),
                       gathered on rank 0 in the input vertex numbering, written atomically
     scene.toml        the scene as run: every default filled, numerics resolved
@@ -33,7 +36,8 @@ import numpy as np
 
 #: What a run writes into its folder (glob patterns): what --overwrite removes.
 OUTPUT_FILES = ("measures.csv", "provenance.json", "provenance.tmp", "scene.toml", "state.npz",
-                "state.tmp.npz", "surface.pvd", "surface[0-9]*.pvtu", "surface_p[0-9]*_[0-9]*.vtu",
+                "state.tmp.npz", "surface.pvd", "surface.pvd.tmp", "surface[0-9]*.pvtu",
+                "surface_p[0-9]*_[0-9]*.vtu",
                 "energies.png", "shape.png", "extents_momentum_drift.png")
 
 MEASURE_COLUMNS = ("step", "t", "E_T", "E_N", "sigma_S", "div_error", "area", "volume",
@@ -177,9 +181,18 @@ class RunOutput:
     # -- files ---------------------------------------------------------------------
 
     def write_scene(self):
+        """scene.toml; a file surface's h is the mean edge length of its triangles (the
+        h a scene gives it does not apply: rank 0 warns, once, if it differs)."""
         if self.rank0:
-            text = scene_to_toml(self.simulation.scene.as_dict())
-            (self.directory / "scene.toml").write_text(text)
+            data = self.simulation.scene.as_dict()
+            surface = self.simulation.surface
+            if surface.spec.kind == "file" and surface.mean_edge_length is not None:
+                from fluidsurf.solver.surfaces import warn_ignored_h
+
+                warn_ignored_h(surface.spec, surface.mean_edge_length)
+                data["surface"] = {"kind": "file", "h": surface.mean_edge_length,
+                                   **data["surface"]}
+            (self.directory / "scene.toml").write_text(scene_to_toml(data))
 
     def write_provenance(self, status: str, wall_s: float, error: str | None = None):
         simulation = self.simulation
@@ -238,13 +251,22 @@ class RunOutput:
         self._csv_file.flush()
 
     def write_surface(self):
-        from dolfinx import io
+        """A frame of the surface.pvd series at the current t (collective; the index is
+        rewritten after the frame, so it always lists every frame written)."""
+        from fluidsurf.solver.vtk_output import SurfaceSeries
 
         simulation = self.simulation
         if self._pvd is None:
-            self._pvd = io.VTKFile(self.comm, str(self.directory / "surface.pvd"), "w")
-        self._pvd.write_function([simulation.V, simulation.v, simulation.p,
-                                  simulation.mean_curvature, simulation.normal], simulation.t)
+            self._pvd = SurfaceSeries(self.directory, simulation.surface, "surface")
+        n = simulation.geometry.n_local
+
+        def vector(function):
+            return function.x.array[: 3 * n].reshape(-1, 3)
+
+        self._pvd.write(simulation.t, {
+            "V": simulation.V.x.array[:n], "v": vector(simulation.v),
+            "p": simulation.p.x.array[:n], "H": simulation.mean_curvature.x.array[:n],
+            "nu": vector(simulation.normal)})
 
     def write_state(self):
         """The last good state, atomically (a crash mid-write keeps the previous one)."""
@@ -272,12 +294,10 @@ class RunOutput:
 
     def close(self, status: str, wall_s: float, error: str | None = None,
               announce: str | None = None):
-        """Finish the folder: the .pvd index, provenance.json, measures.csv, then the
-        plots. announce: a line rank 0 prints to stderr before the plots (the slowest
-        part: mpirun kills its ranks 1 s after passing on a SIGTERM)."""
-        if self._pvd is not None:
-            self._pvd.close()
-            self._pvd = None
+        """Finish the folder: provenance.json, measures.csv, then the plots (the .pvd
+        index is complete after every frame). announce: a line rank 0 prints to stderr
+        before the plots (the slowest part: mpirun kills its ranks 1 s after passing on
+        a SIGTERM)."""
         self.write_provenance(status, wall_s, error)
         if self.rank0:
             self._csv_file.close()

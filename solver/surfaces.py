@@ -10,6 +10,13 @@ distributed with
 `dolfinx.mesh.create_mesh`. A failure on rank 0 is broadcast, so every rank raises
 the same error instead of waiting in a collective call.
 
+Files (kind = "file", `read_surface_file`): .msh through gmsh; a run's output as it is
+(solver/vtk_output.py): its surface.pvd (the last frame, or the one nearest
+`frame_time`), a frame's .pvtu or a .vtu, and its state.npz (read and checked by
+solver/restart.py); anything else meshio reads. Which frame or state was taken is
+said on stderr. A file's triangles are the mesh: `h` does not apply (a run records
+their mean edge length as h in scene.toml, and warns if the scene set another).
+
 Normal sources:
     exact       the closed form of the shape (solver/exact.py);
     gmsh        gmsh's CAD normal at each node (`gmsh.model.getNormal`);
@@ -27,6 +34,7 @@ import io
 import logging
 import math
 import pathlib
+import sys
 import warnings
 
 import numpy as np
@@ -44,6 +52,8 @@ from fluidsurf.solver.vertex_geometry import VertexGeometry
 log = logging.getLogger(__name__)
 
 KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "file")
+#: The target edge length of a gmsh surface whose spec sets none.
+DEFAULT_H = 0.1
 NORMAL_SOURCES = ("auto", "exact", "gmsh", "mesh-angle", "mesh-area", "mesh-fit")
 # What "auto" resolves to: the CAD normal where gmsh has the CAD surface, the closed
 # form for the radially mapped perturbed sphere (gmsh only knows the unit sphere), and
@@ -65,17 +75,20 @@ class SurfaceSpec:
         kind: sphere | ellipsoid | torus | perturbed-sphere | file.
         h: target edge length of the gmsh mesh (on the unit sphere for the perturbed
             sphere, which is then mapped radially), 0 < h <= the shape's smallest
-            length / 2.
+            length / 2; unset, DEFAULT_H. A file's triangles are its mesh: its h is
+            None, and an h given for it is kept as `given_h` (a run warns about it).
         radius: sphere radius R > 0.
         a, b, c: ellipsoid semi-axes along x, y, z, all > 0.
         R, r: torus major and tube radius, 0 < r < R.
         r0: perturbation of r = 1 + r0 cos(phi) sin(3 theta), |r0| < 1 (r > 0).
-        path: surface file for kind = "file" (.msh via gmsh, anything meshio reads).
+        path: surface file for kind = "file" (.msh via gmsh; a run's surface.pvd,
+            .pvtu, .vtu or state.npz; anything meshio reads).
         normals: initial normal source, one of NORMAL_SOURCES ("auto" picks per kind).
+        frame_time: with a .pvd path, take the frame nearest this time (unset: the last).
     """
 
     kind: str = "sphere"
-    h: float = 0.1
+    h: float | None = None
     radius: float = 1.0
     a: float = 1.0
     b: float = 0.8
@@ -85,20 +98,33 @@ class SurfaceSpec:
     r0: float = 0.4
     path: str | None = None
     normals: str = "auto"
+    frame_time: float | None = None
 
     def __post_init__(self):
         _require(self.kind in KINDS, "kind", self.kind, " | ".join(KINDS))
         _require(self.normals in NORMAL_SOURCES, "normals", self.normals,
                  " | ".join(NORMAL_SOURCES))
-        for key in ("h", "radius", "a", "b", "c", "R", "r", "r0"):
+        for key in ("h", "radius", "a", "b", "c", "R", "r", "r0", "frame_time"):
             value = getattr(self, key)
+            if value is None and key in ("h", "frame_time"):
+                continue
             _require(isinstance(value, (int, float)) and math.isfinite(value), key, value,
                      "a finite number")
+        if self.frame_time is not None:
+            _require(self.kind == "file" and str(self.path).lower().endswith(".pvd"),
+                     "frame_time", self.frame_time,
+                     'only with kind = "file" and a path to a .pvd series of frames')
         if self.kind == "file":
             _require(self.path is not None, "path", self.path, "a surface file path")
             _require(self.normals in ("auto", "mesh-angle", "mesh-area", "mesh-fit"), "normals",
                      self.normals, "auto | mesh-angle | mesh-area | mesh-fit for a file")
+            # The file's triangles are the mesh: h is not part of the spec (nor of a
+            # state's scene fingerprint); the value given is kept for the warning.
+            object.__setattr__(self, "_given_h", self.h)
+            object.__setattr__(self, "h", None)
             return
+        if self.h is None:
+            object.__setattr__(self, "h", DEFAULT_H)
         _require(self.h > 0, "h", self.h, "h > 0")
         if self.kind == "sphere":
             _require(self.radius > 0, "radius", self.radius, "radius > 0")
@@ -123,6 +149,11 @@ class SurfaceSpec:
                      "gmsh normals only for sphere | ellipsoid | torus")
         if self.normals == "exact":
             _require(self.kind != "file", "normals", self.normals, "no exact normal for a file")
+
+    @property
+    def given_h(self) -> float | None:
+        """The h given for a file surface (which ignores it), or None."""
+        return getattr(self, "_given_h", None)
 
     @property
     def normal_source(self) -> str:
@@ -307,18 +338,76 @@ def _meshio_read(file: pathlib.Path):
         raise SurfaceError(f"cannot read it as a surface mesh ({reason})") from None
 
 
-def read_surface_file(path: str) -> RawSurface:
-    """Read a closed triangulated surface: .msh through gmsh, other formats by meshio.
+def _say(text: str) -> None:
+    """A note on stderr (stdout may carry --json)."""
+    print(f"fluidsurf: {text}", file=sys.stderr, flush=True)
+
+
+def _read_state_surface(path: str) -> RawSurface:
+    """The surface of a run's state.npz, read and checked by solver/restart.py."""
+    from fluidsurf.solver.restart import read_state
+
+    try:
+        state = read_state(path)
+    except InputError as error:
+        raise SurfaceError(f"{path}: {str(error).removeprefix(f'--restart {path}: ')}") \
+            from None
+    _say(f"{path}: the surface of the state at step {state.step}, t = {state.t:.6g}")
+    return RawSurface(x=np.asarray(state["x"], dtype=np.float64),
+                      cells=np.asarray(state["cells"], dtype=np.int64), normals=None)
+
+
+def _read_series_frame(path: str, frame_time: float | None):
+    """The frame of a .pvd series nearest frame_time (None: the last one)."""
+    from fluidsurf.solver.vtk_output import read_frame, read_series
+
+    frames = read_series(path)
+    if not frames:
+        raise SurfaceError(f"{path}: the series lists no frames")
+    times = np.array([t for t, _ in frames])
+    index = len(frames) - 1 if frame_time is None else int(np.argmin(np.abs(times - frame_time)))
+    t, file = frames[index]
+    which = ("the last" if frame_time is None
+             else f"the one nearest frame_time = {frame_time:g}")
+    try:
+        frame = read_frame(file)
+    except SurfaceError as error:
+        raise SurfaceError(f"{path}: frame {pathlib.Path(file).name} (t = {t:.6g}): {error}") \
+            from None
+    which = "its only frame" if len(frames) == 1 else f"{which} of its {len(frames)} frames"
+    _say(f"{path}: the surface at t = {t:.6g} ({pathlib.Path(file).name}), {which}")
+    return frame
+
+
+def read_surface_file(path: str, frame_time: float | None = None) -> RawSurface:
+    """Read a closed triangulated surface: .msh through gmsh; a run's surface.pvd (the
+    frame nearest frame_time, or the last), a .pvtu frame or a .vtu (solver/vtk_output.py;
+    a .vtu it cannot read goes to meshio) or its state.npz (solver/restart.py); other
+    formats by meshio.
 
     Raises:
         SurfaceError: naming the file, for a missing, empty or unreadable file (whatever
             the reader raised, meshio's sys.exit included) or one without triangles.
     """
+    from fluidsurf.solver.vtk_output import read_frame
+
     file = pathlib.Path(path)
     if not file.is_file():
         raise SurfaceError(f"{path}: no such file")
     if file.stat().st_size == 0:
         raise SurfaceError(f"{path}: the file is empty")
+    suffix = file.suffix.lower()
+    if suffix == ".npz":
+        return _read_state_surface(path)
+    if suffix in (".pvd", ".pvtu"):
+        frame = _read_series_frame(path, frame_time) if suffix == ".pvd" else read_frame(path)
+        return RawSurface(x=frame["x"], cells=frame["cells"], normals=None)
+    if suffix == ".vtu":
+        try:
+            frame = read_frame(path)
+            return RawSurface(x=frame["x"], cells=frame["cells"], normals=None)
+        except SurfaceError:
+            pass  # not one fluidsurf reads itself (raw appended data, ...): meshio
     try:
         if file.suffix == ".msh":
             with _GmshSession() as gmsh:
@@ -456,7 +545,8 @@ def validate_surface(raw: RawSurface, source: str) -> RawSurface:
 def build_raw_surface(spec: SurfaceSpec) -> RawSurface:
     """Build or read the spec's triangulation and validate it (rank 0 only)."""
     if spec.kind == "file":
-        raw = _merge_coincident_vertices(read_surface_file(spec.path), spec.source)
+        raw = _merge_coincident_vertices(read_surface_file(spec.path, spec.frame_time),
+                                         spec.source)
     else:
         raw = build_gmsh_surface(spec)
     return validate_surface(raw, spec.source)
@@ -476,6 +566,7 @@ class Surface:
         normals: initial unit vertex normals (n_local, 3) in P1 dof order.
         normal_source: where the normals came from (exact | gmsh | mesh-angle | mesh-area).
         exact_shape: the closed form, or None.
+        mean_edge_length: of the triangulation as built or read (t = 0), on every rank.
     """
 
     spec: SurfaceSpec
@@ -484,6 +575,20 @@ class Surface:
     normals: np.ndarray
     normal_source: str
     exact_shape: exact.ExactShape | None
+    mean_edge_length: float | None = None
+
+
+def warn_ignored_h(spec: SurfaceSpec, mean_edge_length: float) -> None:
+    """Warn that a scene's h does not apply to a file surface (unless it is the file's
+    own mean edge length, as in a run's scene.toml)."""
+    given = spec.given_h
+    if spec.kind != "file" or given is None:
+        return
+    if abs(given - mean_edge_length) <= 1e-6 * mean_edge_length:
+        return
+    warnings.warn(f"{spec.source}: [surface] h = {given!r} is ignored for a file surface: its "
+                  f"triangles are the mesh (mean edge length {mean_edge_length:.6g}, which "
+                  "scene.toml records as h)", stacklevel=2)
 
 
 def surface_domain() -> ufl.Mesh:
@@ -531,13 +636,15 @@ def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surfac
     Raises:
         SurfaceError / InputError: on every rank, if rank 0 found a problem.
     """
-    raw, failure = None, None
+    raw, failure, mean_edge_length = None, None, None
     if comm.rank == 0:
         try:
             raw = build_raw_surface(spec)
+            measures = geometry.measure_mesh(raw.x, raw.cells)
+            mean_edge_length = measures.edge_length_sum / measures.edge_count
         except (SurfaceError, InputError) as error:
             failure = error
-    failure = comm.bcast(failure, root=0)
+    failure, mean_edge_length = comm.bcast((failure, mean_edge_length), root=0)
     if failure is not None:
         raise failure
 
@@ -562,4 +669,5 @@ def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surfac
         normals = vertex_geometry.vertex_normals(source.removeprefix("mesh-"))
     normals = np.ascontiguousarray(normals, dtype=np.float64)
     return Surface(spec=spec, mesh=mesh, vertex_geometry=vertex_geometry, normals=normals,
-                   normal_source=source, exact_shape=spec.exact_shape)
+                   normal_source=source, exact_shape=spec.exact_shape,
+                   mean_edge_length=float(mean_edge_length))

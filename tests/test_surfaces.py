@@ -311,3 +311,125 @@ def test_empty_and_truncated_files_are_surface_errors(tmp_path, name):
     assert result.stdout == ""
     if not UNREADABLE[name]:
         assert lines[0].endswith("the file is empty")
+
+
+# -- a run's output as the input surface; h of a file surface ------------------------------
+
+EARLIER_SCENE = ('[surface]\nkind = "perturbed-sphere"\nh = 0.25\n[time]\ntau = 0.01\n'
+                 't_end = 0.03\n[output]\nevery = 1\nplots = false\n')
+
+
+def run_in_process(scene_text: str, folder: pathlib.Path) -> pathlib.Path:
+    from fluidsurf.solver.run import run_scene
+    from fluidsurf.solver.scene import load_scene
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "scene.toml.in").write_text(scene_text)
+    out = folder / "run"
+    run_scene(load_scene(str(folder / "scene.toml.in")), str(out), MPI.COMM_SELF,
+              progress=False)
+    return out
+
+
+def measures(folder: pathlib.Path) -> list[dict]:
+    import csv
+
+    with open(folder / "measures.csv") as file:
+        return [{key: float(value) for key, value in row.items()} for row in csv.DictReader(file)]
+
+
+def from_file(path, extra: str = "") -> str:
+    return (f'[surface]\nkind = "file"\npath = "{path}"\n{extra}[time]\ntau = 0.01\n'
+            "t_end = 0.01\n[output]\nplots = false\n")
+
+
+@pytest.fixture(scope="module")
+def earlier_run(tmp_path_factory):
+    return run_in_process(EARLIER_SCENE, tmp_path_factory.mktemp("earlier"))
+
+
+@pytest.mark.parametrize("name, said", [
+    ("surface.pvd", "the surface at t = 0.03 (surface000003.pvtu), the last of its 4 frames"),
+    ("state.npz", "the surface of the state at step 3, t = 0.03"),
+    ("surface000003.pvtu", None), ("surface_p0_000003.vtu", None)])
+def test_a_runs_last_frame_or_state_starts_a_new_run(earlier_run, tmp_path, capsys, name, said):
+    out = run_in_process(from_file(earlier_run / name), tmp_path)
+    if said:
+        assert f"fluidsurf: {earlier_run / name}: {said}" in capsys.readouterr().err
+    last, first = measures(earlier_run)[-1], measures(out)[0]
+    assert first["t"] == 0.0
+    for key in ("area", "volume", "extent_x", "extent_y", "extent_z"):
+        assert first[key] == pytest.approx(last[key], rel=1e-12, abs=1e-14), key
+    before = json.loads((earlier_run / "provenance.json").read_text())["mesh"]
+    after = json.loads((out / "provenance.json").read_text())["mesh"]
+    assert (after["vertices"], after["cells"]) == (before["vertices"], before["cells"])
+
+
+def test_frame_time_takes_the_nearest_frame_and_says_so(earlier_run, tmp_path, capsys):
+    out = run_in_process(from_file(earlier_run / "surface.pvd", "frame_time = 0.012\n"),
+                         tmp_path)
+    assert ("the surface at t = 0.01 (surface000001.pvtu), the one nearest frame_time = 0.012 "
+            "of its 4 frames") in capsys.readouterr().err
+    row = measures(earlier_run)[1]
+    assert row["t"] == 0.01
+    assert measures(out)[0]["area"] == pytest.approx(row["area"], rel=1e-12)
+    assert measures(out)[0]["volume"] == pytest.approx(row["volume"], rel=1e-12)
+
+
+def test_frame_time_is_only_for_a_series():
+    for fields in (dict(kind="file", path="mesh.off"), dict(kind="sphere")):
+        with pytest.raises(InputError, match=r"surface.frame_time = 1.0 is out of range: "
+                                             r"allowed only with kind = \"file\" and a path "
+                                             r"to a .pvd"):
+            SurfaceSpec(frame_time=1.0, **fields)
+    assert SurfaceSpec(kind="file", path="run/surface.pvd", frame_time=1.0).frame_time == 1.0
+
+
+def test_a_file_surface_ignores_h_with_one_warning_and_records_its_own(earlier_run, tmp_path):
+    import tomllib
+    import warnings
+
+    assert SurfaceSpec(kind="sphere").h == 0.1
+    spec = SurfaceSpec(kind="file", path="mesh.off", h=0.2)
+    assert spec.h is None and spec.given_h == 0.2
+    state = np.load(earlier_run / "state.npz")
+    measured = geometry.measure_mesh(state["x"], state["cells"].astype(np.int32))
+    h = measured.edge_length_sum / measured.edge_count
+    with pytest.warns(UserWarning) as caught:
+        out = run_in_process(from_file(earlier_run / "state.npz", "h = 0.3\n"), tmp_path / "a")
+    ours = [str(w.message) for w in caught if "is ignored" in str(w.message)]
+    assert ours == [f"{earlier_run / 'state.npz'}: [surface] h = 0.3 is ignored for a file "
+                    f"surface: its triangles are the mesh (mean edge length {h:.6g}, which "
+                    "scene.toml records as h)"]
+    recorded = tomllib.loads((out / "scene.toml").read_text())["surface"]
+    assert recorded["h"] == pytest.approx(h, rel=1e-12)
+    # the scene as run runs again without the warning, and so does a scene without h
+    again = (out / "scene.toml").read_text()
+    for text in (again, from_file(earlier_run / "state.npz")):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            out = run_in_process(text, tmp_path / f"b{len(text)}")
+        assert not [w for w in caught if "is ignored" in str(w.message)]
+        assert tomllib.loads((out / "scene.toml").read_text())["surface"]["h"] == \
+            pytest.approx(h, rel=1e-12)
+
+
+def test_broken_run_outputs_are_surface_errors_naming_the_file(earlier_run, tmp_path):
+    cases = {
+        "truncated.pvd": (earlier_run / "surface.pvd").read_text()[:60],
+        "no_frames.pvd": '<VTKFile type="Collection"><Collection/></VTKFile>',
+        "missing_frame.pvd": ('<VTKFile type="Collection"><Collection><DataSet timestep="0" '
+                              'file="gone.pvtu"/></Collection></VTKFile>'),
+        "garbage.npz": "not a zip file",
+    }
+    for name, text in cases.items():
+        path = tmp_path / name
+        path.write_text(text)
+        with pytest.raises(SurfaceError, match=re.escape(f"{path}: ")):
+            read_surface_file(str(path))
+    result = run_command([FLUIDSURF, "surface", str(tmp_path / "missing_frame.pvd")],
+                         timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"fluidsurf: error: {tmp_path / 'missing_frame.pvd'}: frame gone.pvtu (t = 0): "
+        f"{tmp_path / 'gone.pvtu'}: no such file"]

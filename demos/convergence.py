@@ -7,13 +7,14 @@ times, each against a reference run (the paper's Fig. 1 quantities).
 
     .venv/bin/python demos/convergence.py [--quick] [--levels N] [--t-end T]
         [--benchmark killing|perturbed|both] [--preset converged|paper]
-        [--solver direct|lagged-lu|fieldsplit] [--reference-level K] [--work-precision]
-        [--out DIR]
+        [--solver fieldsplit|direct|lagged-lu] [--reference-level K] [--work-precision]
+        [--out DIR] [--overwrite]
 
 --levels N takes the N coarsest of LEVELS (the paper's four from the second on; default
 4) or, with --quick, of QUICK_LEVELS (default all 3).
---solver picks the solver of the table's runs (default direct, the reference; the GMRES
-methods give its answer to their rtol; fieldsplit is 5x faster at the paper's resolution).
+--solver picks the solver of the table's runs (default fieldsplit, 5x faster than the
+direct solve at the paper's resolution; the GMRES methods give the direct solve's answer
+to their rtol, 1e-12 for fieldsplit).
 --reference-level K (perturbed sphere): the errors are measured against one run at
 LEVELS[K-1], finer than every level of the table (default: the table's finest level,
 whose own error then is not in the others' and which gets none).
@@ -21,7 +22,15 @@ whose own error then is not in the others' and which gets none).
 plots error against wall time (log-log), one line per (preset, solver); the error is
 measured against the reference run of --preset and --solver (the finest level's for
 the Killing benchmark's e, which needs none). Output: convergence_<benchmark>.csv,
-a Markdown table (.md) and PNGs in DIR (default runs/convergence[_quick]).
+a Markdown table (.md) and PNGs in DIR (default runs/convergence[_quick]); the runs in
+DIR/<benchmark>/h<h>_<preset>_<solver>. Folders that already hold runs are refused
+before any run unless --overwrite is given.
+
+Runtime, one process on the development machine (2 cores shared with other jobs),
+measured 2026-12-18: --quick --benchmark killing 20 s; --quick --work-precision (both
+benchmarks, every solver, both presets) 3 min. Full studies (README "Results"): the
+Killing benchmark's five levels to t = 10 took 91 min, the perturbed sphere's four and a
+reference level to t = 0.5 about 10 min.
 """
 
 from __future__ import annotations
@@ -30,11 +39,14 @@ import csv
 import json
 import math
 import pathlib
+import sys
 
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.figures import columns, demo_parser, pyplot
+from fluidsurf.solver.figures import (check_run_folders, columns, demo_parser, save,
+                                      scene_name, work_precision_figure)
+from fluidsurf.solver.plots import scene_parameters
 from fluidsurf.solver.run import run_scene
 from fluidsurf.solver.scene import load_scene
 
@@ -59,13 +71,14 @@ def level_tau(h: float, tau: float, t_end: float) -> float:
 
 
 def run_level(benchmark: str, h: float, tau: float, t_end: float, preset: str, solver: str,
-              out: pathlib.Path) -> dict:
+              out: pathlib.Path, overwrite: bool = False) -> dict:
     overrides = [f"surface.h={h}", f"time.tau={tau}", f"time.t_end={t_end}",
                  f'numerics.preset="{preset}"', f'solver.method="{solver}"',
                  "output.every=1", "output.plots=false", "output.checkpoint=false",
                  "output.pvd_every=100000000"]
     scene = load_scene(str(SCENES[benchmark]), overrides)
-    rows = run_scene(scene, str(out), MPI.COMM_WORLD, progress=False, overwrite=True)
+    rows = run_scene(scene, str(out), MPI.COMM_WORLD, progress=False, command=sys.argv,
+                     overwrite=overwrite)
     provenance = None
     if MPI.COMM_WORLD.rank == 0:
         provenance = json.loads((out / "provenance.json").read_text())
@@ -147,10 +160,10 @@ def write_table(rows: list[dict], path: pathlib.Path, title: str) -> None:
 
 
 def main():
-    parser = demo_parser(__doc__)
+    parser = demo_parser(__doc__, plot_only=False, overrides=False)
     parser.add_argument("--benchmark", default="both", choices=["killing", "perturbed", "both"])
     parser.add_argument("--levels", type=int, default=None)
-    parser.add_argument("--solver", default="direct", choices=SOLVERS)
+    parser.add_argument("--solver", default="fieldsplit", choices=SOLVERS)
     parser.add_argument("--reference-level", type=int, default=None)
     parser.add_argument("--work-precision", action="store_true")
     args = parser.parse_args()
@@ -169,6 +182,11 @@ def main():
     combos = [(args.preset, args.solver)]
     if args.work_precision:
         combos += [(p, s) for p in PRESETS for s in SOLVERS if (p, s) != combos[0]]
+    folders = [out / benchmark / f"h{h:g}_{preset}_{solver}" for benchmark in benchmarks
+               for h, _ in levels for preset, solver in combos]
+    if args.reference_level is not None and "perturbed" in benchmarks:
+        folders.append(out / "perturbed" / f"h{reference_level[0]:g}_reference")
+    check_run_folders(args, folders, "convergence", MPI.COMM_WORLD)
     summary = {}
     for benchmark in benchmarks:
         t_end = args.t_end or (0.25 if args.quick else (1.0 if benchmark == "killing" else 0.5))
@@ -177,7 +195,7 @@ def main():
             tau = level_tau(h, tau, t_end)
             for preset, solver in combos:
                 run = run_level(benchmark, h, tau, t_end, preset, solver,
-                                out / benchmark / f"h{h:g}_{preset}_{solver}")
+                                out / benchmark / f"h{h:g}_{preset}_{solver}", args.overwrite)
                 runs[(preset, solver)].append(run)
                 if MPI.COMM_WORLD.rank == 0:
                     print(f"{benchmark}: h = {h:g}, tau = {tau:.4g}, {preset}/{solver}: "
@@ -189,7 +207,8 @@ def main():
             if args.reference_level is not None:
                 h, tau = reference_level
                 reference = run_level(benchmark, h, level_tau(h, tau, t_end), t_end,
-                                      *combos[0], out / benchmark / f"h{h:g}_reference")
+                                      *combos[0], out / benchmark / f"h{h:g}_reference",
+                                      args.overwrite)
                 if MPI.COMM_WORLD.rank == 0:
                     print(f"{benchmark}: reference h = {h:g}: {reference['steps']} steps in "
                           f"{reference['wall_s']:.1f} s", flush=True)
@@ -203,21 +222,19 @@ def main():
                         + (f", errors against h = {reference['h']:g}" if reference else ""))
             if args.work_precision:
                 _work_precision_plot(benchmark, runs, combos, out,
-                                     reference or runs[combos[0]][-1])
+                                     reference or runs[combos[0]][-1], t_end, args.dpi)
     return summary
 
 
 def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.Path,
-                         reference: dict) -> None:
+                         reference: dict, t_end: float, dpi: int = 110) -> None:
     """Error against wall time, one line per (preset, solver): the Killing benchmark's e;
     the perturbed sphere's E_N(t) and E_T(t) (one panel each) and sigma_S against the
     reference run. CSV: one row per run, `error` being e or E_N's."""
     keys = ["e"] if benchmark == "killing" else ["E_N", "E_T"]
-    plt = pyplot()
-    figure, axes = plt.subplots(1, len(keys), figsize=(6 * len(keys), 4.5), squeeze=False)
-    lines = []
+    points, lines = {}, []
     for preset, solver in combos:
-        points = []
+        points[(preset, solver)] = []
         for run in runs[(preset, solver)]:
             if benchmark == "killing":
                 errors = {"e": float(run["data"]["div_error"][-1])}
@@ -227,22 +244,22 @@ def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.
                 continue
             else:
                 errors = transient_error(run, reference)
-            points.append((run["wall_s"], errors))
+            points[(preset, solver)].append((run["wall_s"], errors))
             line = {"preset": preset, "solver": solver, "h": run["h"], "tau": run["tau"],
                     "loop_s": run["wall_s"], "error": errors[keys[0]]}
             line.update({f"error_{k}": v for k, v in errors.items() if k != keys[0]})
             lines.append(line)
-        for axis, key in zip(axes[0], keys):
-            axis.loglog([wall for wall, _ in points], [errors[key] for _, errors in points],
-                        "o-", label=f"{preset}, {solver}")
-    for axis, key in zip(axes[0], keys):
-        axis.set_xlabel("wall time of the time loop [s]")
-        axis.set_ylabel("e at t_end" if key == "e" else
-                        f"error of {key}(t) / peak, against h = {reference['h']:g}")
-        axis.legend()
-        axis.set_title(f"work-precision: {benchmark}" + ("" if key == "e" else f", {key}"))
-    figure.tight_layout()
-    figure.savefig(out / f"work_precision_{benchmark}.png", dpi=110)
+    scene = load_scene(str(SCENES[benchmark]))
+    parameters = [part for part in scene_parameters(scene.as_dict())
+                  if part.split(" ")[0] in ("Re", "Be")]
+    sizes = ", ".join(f"{run['h']:g}" for run in runs[combos[0]])
+    title = (f"work-precision, {benchmark} -- {scene_name(scene)}: " + ", ".join(parameters)
+             + f", h = {sizes} (h^2/tau fixed), t_end = {t_end:g}")
+    ylabels = {"e": r"$e = \Vert\mathrm{div}_S\, v - V H\Vert_{L^2}$ at t_end"}
+    ylabels.update({key: f"max error of {key}(t) / its peak, against h = {reference['h']:g}"
+                    for key in ("E_N", "E_T")})
+    figure = work_precision_figure(points, keys, ylabels, title)
+    save(figure, out / f"work_precision_{benchmark}.png", dpi)
     with open(out / f"work_precision_{benchmark}.csv", "w", newline="") as file:
         columns_in_order = dict.fromkeys(key for line in lines for key in line)
         writer = csv.DictWriter(file, fieldnames=list(columns_in_order))

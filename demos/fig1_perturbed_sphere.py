@@ -2,12 +2,17 @@
 
 The surface r = 1 + r0 cos(phi) sin(3 theta), r0 = 0.4, starts at rest; the Helfrich
 force drives a normal velocity V, and inextensibility (div_S v = V H) forces a tangential
-flow v. The figure shows snapshots (here: surface.pvd, open it in ParaView), the
-kinetic energies E_T = 1/2 int |v|^2, E_N = 1/2 int V^2 and E_T + E_N against t, and E_T
-against E_N. Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.1).
+flow v. The figure (fig1_perturbed_sphere.png) shows snapshots of the surface coloured
+by V (all frames: surface.pvd, open it in ParaView), the kinetic energies
+E_T = 1/2 int |v|^2, E_N = 1/2 int V^2 and E_T + E_N against t, E_T against E_N,
+sigma_S, the error measure e = ||div_S v - V H|| and the mesh checks. Re = 1, Be = 2,
+h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.1), t in [0, 10].
 
     .venv/bin/python demos/fig1_perturbed_sphere.py [--quick] [--preset converged|paper]
-        [--out DIR] [--t-end T]
+        [--out DIR] [--t-end T] [--set section.key=value ...] [--overwrite] [--plot-only]
+
+Runtime, one process on the development machine (2 cores shared with other jobs),
+measured 2026-12-18: --quick 17 s; the full run (6,906 vertices, 2,041 steps) 4.5 min.
 
 The paper's own preset blows up between t = 2 and 3 (README, "Numerical presets"), and its
 surface fails the surface checks before that (at t = 0.94 at the paper's h: the normal
@@ -16,52 +21,81 @@ where the checks stop it the figure shows the energies up to there.
 """
 
 import pathlib
+import sys
 
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.figures import columns, demo_parser, demo_scene, pyplot, recorded_measures
+from fluidsurf.solver.figures import (check_run_folders, demo_parser, demo_scene, demo_title,
+                                      fig1_figure, run_measures, save)
 from fluidsurf.solver.run import run_scene
 from fluidsurf.solver.simulation import SimulationFailure
+from fluidsurf.solver.surface_report import gather_vertex_data
 
 HERE = pathlib.Path(__file__).resolve().parent
+#: The times of the snapshots (the first output step at or after each, up to t_end).
+SNAPSHOT_TIMES = (0.0, 0.3, 1.0)
+FIGURE = "fig1_perturbed_sphere.png"
+
+
+def read_snapshots(out: pathlib.Path) -> list[tuple]:
+    """The snapshots the run saved (snapshots.npz): [(t, x, cells, V), ...]."""
+    path = out / "snapshots.npz"
+    if not path.exists():
+        return []
+    with np.load(path) as saved:
+        return [(float(saved[f"t{i}"]), saved[f"x{i}"], saved[f"cells{i}"], saved[f"V{i}"])
+                for i in range(int(saved["count"]))]
 
 
 def main():
     args = demo_parser(__doc__).parse_args()
     scene, out = demo_scene(args, HERE / "perturbed_sphere.toml", "fig1")
-    try:
-        rows = run_scene(scene, str(out), MPI.COMM_WORLD, overwrite=True)
-    except SimulationFailure as failure:
-        if args.preset != "paper":
-            raise
-        # The printed scheme breaks down: the figure shows it up to the last good state.
-        if MPI.COMM_WORLD.rank == 0:
-            print(f"fig1: the paper preset's run stopped: {failure}")
-        rows = recorded_measures(out)
-    if MPI.COMM_WORLD.rank != 0:
+    comm = MPI.COMM_WORLD
+    check_run_folders(args, [out], "fig1", comm)
+    t_end = scene.time.t_end
+    pending = [t for t in SNAPSHOT_TIMES if t < t_end] + [t_end]
+    snapshots = []
+
+    def record_snapshot(simulation, row):
+        if pending and simulation.t >= pending[0] - 1e-9:
+            while pending and simulation.t >= pending[0] - 1e-9:
+                pending.pop(0)
+            n = simulation.geometry.n_local
+            gathered = gather_vertex_data(simulation.surface, {"V": simulation.V.x.array[:n]})
+            if gathered is not None:
+                x, cells, fields = gathered
+                snapshots.append((simulation.t, x, cells, fields["V"]))
+
+    if not args.plot_only:
+        try:
+            run_scene(scene, str(out), comm, command=sys.argv, on_output=record_snapshot,
+                      overwrite=args.overwrite)
+        except SimulationFailure as failure:
+            if args.preset != "paper":
+                raise
+            # The printed scheme breaks down: the figure shows it up to the last good state.
+            if comm.rank == 0:
+                print(f"fig1: the paper preset's run stopped: {failure}")
+        if comm.rank == 0:
+            arrays = {"count": len(snapshots)}
+            for i, (t, x, cells, V) in enumerate(snapshots):
+                arrays.update({f"t{i}": t, f"x{i}": x, f"cells{i}": cells, f"V{i}": V})
+            np.savez(out / "snapshots.npz", **arrays)
+    if comm.rank != 0:
         return
 
-    data = columns(rows)
-    plt = pyplot()
-
-    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    axes[0].plot(data["t"], data["E_T"], label=r"$E_T$")
-    axes[0].plot(data["t"], data["E_N"], label=r"$E_N$")
-    axes[0].plot(data["t"], data["E_T"] + data["E_N"], "k--", label=r"$E_T + E_N$")
-    axes[0].set_xlabel("t"), axes[0].legend()
-    axes[1].plot(data["E_N"], data["E_T"])
-    axes[1].set_xlabel(r"$E_N$"), axes[1].set_ylabel(r"$E_T$")
-    figure.suptitle(f"Fig. 1: perturbed sphere, preset {args.preset}")
-    figure.tight_layout()
-    figure.savefig(out / "fig1_energies.png", dpi=110)
+    data = run_measures(out)
+    figure = fig1_figure(data, demo_title("Fig. 1, perturbed sphere", scene),
+                         read_snapshots(out), scene.as_dict()["checks"])
+    path = save(figure, out / FIGURE, args.dpi)
 
     for key in ("E_N", "E_T"):
         peak = int(np.argmax(data[key]))
         print(f"fig1: peak {key} = {data[key][peak]:.4f} at t = {data['t'][peak]:.4f}")
     area_drift = np.max(np.abs(data["area"] / data["area"][0] - 1))
     print(f"fig1: sigma_S {data['sigma_S'][0]:.4g} -> {data['sigma_S'][-1]:.4g}, "
-          f"max |A/A0 - 1| = {area_drift:.2e}; figure in {out / 'fig1_energies.png'}")
+          f"max |A/A0 - 1| = {area_drift:.2e}; figure in {path}")
     # The demo checks its own result: finite energies, and the converged preset keeps
     # the area (the paper's preset is shown as printed, whatever it does).
     assert np.all(np.isfinite(data["E_N"])) and np.all(np.isfinite(data["E_T"]))

@@ -1,7 +1,11 @@
 """The `fluidsurf` command line.
 
+    fluidsurf run SCENE.toml [--out DIR] [--set section.key=value ...] [--quiet]
+                             [--overwrite] [--restart STATE.npz]
     fluidsurf surface KIND|FILE [--h H] [shape parameters] [--normals SOURCE]
                                 [--out FILE] [--json]
+    fluidsurf plot DIR [DIR ...] [--out FILE_or_DIR] [--columns COLUMN ...]
+    fluidsurf --version
 
 Under MPI (mpirun -n N fluidsurf ...) every rank computes, rank 0 prints (errors too).
 Exit codes: 0 done, 2 bad input (nothing run), 3 failed run, 128 + the signal's number
@@ -138,13 +142,49 @@ def _run_run(args) -> int:
     return 0
 
 
+def _plot_parser(subparsers) -> None:
+    from fluidsurf.solver.plots import DEFAULT_OVERLAY_COLUMNS, MEASURE_PNGS
+
+    parser = subparsers.add_parser(
+        "plot", help="plot the measures of one run again, or overlay several runs",
+        description="Plot run folders' measures.csv. One folder: its plots again ("
+        + ", ".join(MEASURE_PNGS) + ") into --out (a folder; default the run's folder), "
+        "or with --columns one figure of those columns. Several folders: one figure, a "
+        "panel per column (default: " + " ".join(DEFAULT_OVERLAY_COLUMNS) + "), a line "
+        "per run labelled with its folder's name and the scene parameters that differ "
+        "between the runs (default file ./compare.png).")
+    parser.add_argument("runs", nargs="+", metavar="DIR", help="run folder(s)")
+    parser.add_argument("--out", default=None, metavar="FILE_or_DIR",
+                        help="a figure file (.png, .pdf, .svg) or a folder")
+    parser.add_argument("--columns", nargs="+", default=None, metavar="COLUMN",
+                        help="measures.csv columns to plot against t (e.g. E_N sigma_S "
+                        "div_error)")
+    parser.add_argument("--dpi", type=int, default=110, help="resolution of PNGs (default 110)")
+    parser.set_defaults(handler=_run_plot)
+
+
+def _run_plot(args) -> int:
+    from fluidsurf.solver.plots import plot_runs
+
+    if args.dpi <= 0:
+        raise InputError(f"--dpi {args.dpi}: must be positive")
+    for path in plot_runs(args.runs, args.out, args.columns, dpi=args.dpi):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
+    import fluidsurf
+
     parser = argparse.ArgumentParser(
         prog="fluidsurf", description="Fluid deformable surfaces: surface Navier-Stokes "
         "with Helfrich bending on evolving triangulated surfaces.")
+    parser.add_argument("--version", action="version",
+                        version=f"fluidsurf {fluidsurf.__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True)
     _surface_parser(subparsers)
     _run_parser(subparsers)
+    _plot_parser(subparsers)
     return parser
 
 

@@ -137,13 +137,16 @@ def _positive(values: np.ndarray) -> np.ndarray:
 
 
 def draw_lines(axis, series: Sequence[tuple], xlabel: str, ylabel: str,
-               title: str | None = None, log_x: bool | None = False) -> bool:
+               title: str | None = None, log_x: bool | None = False,
+               log_y: bool | None = None) -> bool:
     """Draw (label, x, y[, style]) lines on axis: a log y axis where the values span
-    decades (non-positive values left out there), labels, a legend for several lines.
-    log_x None: a log x axis by the same rule. Returns whether the y axis is log."""
+    decades (log_y None; non-positive values left out on a log axis), labels, a legend
+    for several lines. log_x None: a log x axis by the same rule. Returns whether the y
+    axis is log."""
     series = [tuple(item) + ({},) * (4 - len(item)) for item in series if item is not None]
-    log_y = spans_decades(np.concatenate([np.asarray(y, float).ravel() for _, _, y, _ in series])
-                          if series else [])
+    if log_y is None:
+        log_y = spans_decades(np.concatenate([np.asarray(y, float).ravel()
+                                              for _, _, y, _ in series]) if series else [])
     if log_x is None:
         log_x = spans_decades(np.concatenate([np.asarray(x, float).ravel()
                                               for _, x, _, _ in series]) if series else [])
@@ -169,6 +172,12 @@ def threshold_line(axis, value: float, text: str) -> None:
     """A dashed horizontal line at a [checks] threshold, in the legend."""
     axis.axhline(value, color="tab:red", linestyle="--", linewidth=1, label=text)
     axis.legend(fontsize="small")
+
+
+def grid_shape(panels: int) -> tuple[int, int]:
+    """(columns, rows) of a grid of panels: up to three a row, four as 2 x 2."""
+    columns = 2 if panels == 4 else min(panels, 3)
+    return columns, -(-panels // columns)
 
 
 def new_figure(columns: int, rows: int = 1, width: float = 4.6, height: float = 3.8):
@@ -291,7 +300,7 @@ def columns_figure(data: Mapping, columns: Iterable[str], title: str):
     data = as_columns(data)
     columns = list(columns)
     check_columns(columns, [data], ["this run"])
-    figure, axes = new_figure(min(len(columns), 3), -(-len(columns) // 3))
+    figure, axes = new_figure(*grid_shape(len(columns)))
     flat = axes.ravel()
     for axis, column in zip(flat, columns):
         draw_lines(axis, [(column, data["t"], data[column])], TIME_LABEL, column_label(column),
@@ -320,7 +329,7 @@ def overlay_figure(runs: Sequence[tuple[str, Mapping]], columns: Iterable[str], 
     runs = [(label, as_columns(data)) for label, data in runs]
     columns = list(columns)
     check_columns(columns, [data for _, data in runs], [label for label, _ in runs])
-    figure, axes = new_figure(min(len(columns), 3), -(-len(columns) // 3), width=5.2)
+    figure, axes = new_figure(*grid_shape(len(columns)), width=5.2)
     flat = axes.ravel()
     for axis, column in zip(flat, columns):
         draw_lines(axis, [(label, data["t"], data[column]) for label, data in runs],

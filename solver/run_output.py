@@ -34,6 +34,8 @@ import tempfile
 
 import numpy as np
 
+from fluidsurf.solver.plots import plot_measures
+
 #: What a run writes into its folder (glob patterns): what --overwrite removes.
 OUTPUT_FILES = ("measures.csv", "provenance.json", "provenance.tmp", "scene.toml", "state.npz",
                 "state.tmp.npz", "surface.pvd", "surface.pvd.tmp", "surface[0-9]*.pvtu",
@@ -304,57 +306,4 @@ class RunOutput:
             if announce:
                 print(announce, file=sys.stderr, flush=True)
             if self.simulation.scene.output.plots and self.rows:
-                plot_measures(self.rows, self.directory)
-
-
-def plot_measures(rows: list[dict], directory: pathlib.Path) -> list[pathlib.Path]:
-    """PNG plots of the measures; says so and returns [] if matplotlib is missing."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("fluidsurf: matplotlib is not installed; no plots written")
-        return []
-    data = {key: np.array([row[key] for row in rows], dtype=float) for key in rows[0]}
-    t = data["t"]
-    written = []
-
-    def save(figure, name):
-        figure.tight_layout()
-        path = directory / name
-        figure.savefig(path, dpi=110)
-        plt.close(figure)
-        written.append(path)
-
-    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    axes[0].plot(t, data["E_T"], label="E_T")
-    axes[0].plot(t, data["E_N"], label="E_N")
-    axes[0].plot(t, data["E_T"] + data["E_N"], "k--", label="E_T + E_N")
-    axes[0].set_xlabel("t"), axes[0].set_ylabel("kinetic energy"), axes[0].legend()
-    axes[1].plot(data["E_N"], data["E_T"])
-    axes[1].set_xlabel("E_N"), axes[1].set_ylabel("E_T")
-    save(figure, "energies.png")
-
-    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    axes[0].semilogy(t, np.maximum(data["sigma_S"], 1e-16))
-    axes[0].set_xlabel("t"), axes[0].set_ylabel("sigma_S")
-    axes[1].plot(t, data["area"] / data["area"][0] - 1, label="area / A0 - 1")
-    axes[1].plot(t, data["volume"] / data["volume"][0] - 1, label="volume / V0 - 1")
-    axes[1].set_xlabel("t"), axes[1].legend()
-    save(figure, "shape.png")
-
-    figure, axes = plt.subplots(1, 4, figsize=(18, 4))
-    for axis in "xyz":
-        axes[0].plot(t, data[f"extent_{axis}"], label=f"extent {axis}")
-    axes[0].set_xlabel("t"), axes[0].legend()
-    for axis in "xyz":
-        axes[1].plot(t, data[f"L_{axis}"], label=f"L_{axis}")
-    axes[1].set_xlabel("t"), axes[1].set_ylabel("angular momentum"), axes[1].legend()
-    axes[2].plot(t, data["normal_drift_deg"])
-    axes[2].set_xlabel("t"), axes[2].set_ylabel("normal drift (deg)")
-    axes[3].plot(t, data["min_quality"])
-    axes[3].set_xlabel("t"), axes[3].set_ylabel("minimum triangle quality")
-    save(figure, "extents_momentum_drift.png")
-    return written
+                plot_measures(self.rows, self.directory, scene=self.simulation.scene)

@@ -33,3 +33,58 @@ def test_unknown_output_format_is_rejected_first(tmp_path):
     result = run_command([FLUIDSURF, "surface", "sphere", "--out", str(tmp_path / "x.foo")],
                          timeout=60)
     assert result.returncode == 2 and "unknown format '.foo'" in result.stderr
+
+
+def test_version():
+    import fluidsurf
+
+    result = run_command([FLUIDSURF, "--version"], timeout=60)
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"fluidsurf {fluidsurf.__version__}"
+
+
+def _small_run(folder, *overrides):
+    from conftest import ROOT
+
+    result = run_command([FLUIDSURF, "run", str(ROOT / "demos" / "killing.toml"), "--out",
+                          str(folder), "--quiet", "--set", "surface.h=0.25", "--set",
+                          "time.tau=0.02", "--set", "time.t_end=0.06", "--set",
+                          "output.plots=false", *overrides], timeout=300)
+    assert result.returncode == 0, result.stderr
+
+
+def test_plot_replots_one_run_and_overlays_several(tmp_path):
+    """`fluidsurf plot DIR` writes a run's three plots again; `fluidsurf plot A B` one
+    figure of both; --columns picks the panels; a folder that is no run is refused."""
+    import shutil
+
+    from fluidsurf.solver.plots import MEASURE_PNGS
+
+    _small_run(tmp_path / "re1")
+    assert not (tmp_path / "re1" / "energies.png").exists()  # output.plots = false
+    result = run_command([FLUIDSURF, "plot", str(tmp_path / "re1")], timeout=120)
+    assert result.returncode == 0, result.stderr
+    for name in MEASURE_PNGS:
+        assert (tmp_path / "re1" / name).stat().st_size > 10_000
+    result = run_command([FLUIDSURF, "plot", str(tmp_path / "re1"), "--out",
+                          str(tmp_path / "again")], timeout=120)
+    assert result.returncode == 0 and sorted(p.name for p in (tmp_path / "again").iterdir()) \
+        == sorted(MEASURE_PNGS)
+
+    # A second "run": the same measures under a scene with Re = 10.
+    shutil.copytree(tmp_path / "re1", tmp_path / "re10")
+    scene = (tmp_path / "re10" / "scene.toml").read_text().replace("Re = 1.0", "Re = 10.0")
+    (tmp_path / "re10" / "scene.toml").write_text(scene)
+    result = run_command([FLUIDSURF, "plot", str(tmp_path / "re1"), str(tmp_path / "re10"),
+                          "--out", str(tmp_path / "compare.png"), "--columns", "E_T",
+                          "sigma_S"], timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "compare.png").stat().st_size > 10_000
+    assert result.stdout.strip() == str(tmp_path / "compare.png")
+    result = run_command([FLUIDSURF, "plot", str(tmp_path / "re1"), "--columns", "E_X"],
+                         timeout=120)
+    assert result.returncode == 2 and "has no column E_X" in result.stderr
+    result = run_command([FLUIDSURF, "plot", str(tmp_path / "re1"), str(tmp_path / "again")],
+                         timeout=120)
+    assert result.returncode == 2
+    assert f"{tmp_path / 'again'}: not a run folder: no measures.csv" in result.stderr

@@ -1,5 +1,8 @@
-"""Every paper-figure demo runs at its --quick size and checks its own result."""
+"""Every paper-figure demo runs at its --quick size and checks its own result; the demos
+refuse to write over a run, say their runtime in --help, and re-plot with --plot-only;
+demos/python_api.py runs the Python route."""
 
+import json
 import sys
 
 import pytest
@@ -7,19 +10,64 @@ import pytest
 from conftest import ROOT, mpirun_command, run_command
 
 DEMOS = {
-    "fig1_perturbed_sphere.py": ([], "fig1_energies.png"),
-    "fig2_fig4_sweeps.py": (["--benchmark", "perturbed"], "fig2_sweeps.png"),
-    "fig3_killing.py": ([], "fig3_killing.png"),
+    "fig1_perturbed_sphere.py": ([], "fig1_perturbed_sphere.png", "measures.csv"),
+    "fig2_fig4_sweeps.py": (["--benchmark", "perturbed"], "fig2_sweeps.png",
+                            "Re_0.5/measures.csv"),
+    "fig3_killing.py": ([], "fig3_killing.png", "measures.csv"),
 }
 
 
 @pytest.mark.parametrize("demo", sorted(DEMOS))
 def test_demo_quick(demo, tmp_path):
-    arguments, figure = DEMOS[demo]
-    result = run_command([sys.executable, str(ROOT / "demos" / demo), "--quick", "--out",
-                          str(tmp_path), *arguments], timeout=600)
+    """The --quick run and its figure; run again, the demo refuses before any work (the
+    run is kept) unless --overwrite; --plot-only remakes the figure from the run."""
+    arguments, figure, measures = DEMOS[demo]
+    command = [sys.executable, str(ROOT / "demos" / demo), "--quick", "--out", str(tmp_path),
+               *arguments]
+    result = run_command(command, timeout=600)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
-    assert (tmp_path / figure).exists()
+    assert (tmp_path / figure).stat().st_size > 10_000
+    written = (tmp_path / measures).read_bytes()
+
+    refused = run_command(command, timeout=120)
+    assert refused.returncode == 2, refused.stdout[-2000:] + refused.stderr[-2000:]
+    assert "already holds a run (measures.csv)" in refused.stderr and "--overwrite" in \
+        refused.stderr
+    assert (tmp_path / measures).read_bytes() == written
+
+    (tmp_path / figure).unlink()
+    replotted = run_command(command + ["--plot-only"], timeout=120)
+    assert replotted.returncode == 0, replotted.stderr[-2000:]
+    assert (tmp_path / figure).exists() and (tmp_path / measures).read_bytes() == written
+
+
+@pytest.mark.parametrize("demo", sorted(DEMOS) + ["convergence.py", "python_api.py"])
+def test_demo_help_says_what_it_costs(demo):
+    result = run_command([sys.executable, str(ROOT / "demos" / demo), "--help"], timeout=120)
+    assert result.returncode == 0, result.stderr
+    text = " ".join(result.stdout.split())
+    assert "Runtime" in text and "2 cores shared" in text, text[:400]
+    assert "--overwrite" in text
+
+
+def test_plot_only_needs_the_runs(tmp_path):
+    result = run_command([sys.executable, str(ROOT / "demos" / "fig3_killing.py"), "--quick",
+                          "--out", str(tmp_path / "none"), "--plot-only"], timeout=120)
+    assert result.returncode == 2 and "no such run folder" in result.stderr
+
+
+def test_python_api_demo(tmp_path):
+    """demos/python_api.py: scene_from_dict, run_scene, load_run (measures and the last
+    frame), Simulation stepped by hand, plot_runs; refused when run again."""
+    command = [sys.executable, str(ROOT / "demos" / "python_api.py"), "--out", str(tmp_path)]
+    result = run_command(command, timeout=600)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "status done" in result.stdout and "last frame t = 0.100" in result.stdout
+    assert "by hand, 20 steps of 0.005 to t = 0.100" in result.stdout
+    for name in ("plots/energies.png", "plots/shape.png", "by_hand.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    refused = run_command(command, timeout=120)
+    assert refused.returncode == 2 and "already holds a run" in refused.stderr
 
 
 def test_paper_preset_demo_runs(tmp_path):
@@ -35,7 +83,7 @@ def test_demo_quick_under_mpi(tmp_path):
         sys.executable, str(ROOT / "demos" / "fig1_perturbed_sphere.py"), "--quick", "--out",
         str(tmp_path)], timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert (tmp_path / "fig1_energies.png").exists()
+    assert (tmp_path / "fig1_perturbed_sphere.png").exists()
 
 
 def test_quick_convergence_study_has_second_order_in_h(tmp_path):
@@ -64,11 +112,26 @@ def test_quick_convergence_study_has_second_order_in_h(tmp_path):
     # The GMRES methods solve to rtol (1e-10, 1e-12): their e is the direct solve's.
     by_level = {}
     for point in points:
-        by_level.setdefault((point["preset"], point["h"]), {})[point["solver"]] = float(point["error"])
+        level = by_level.setdefault((point["preset"], point["h"]), {})
+        level[point["solver"]] = float(point["error"])
     for errors_of_level in by_level.values():
         for solver in ("lagged-lu", "fieldsplit"):
             assert errors_of_level[solver] == pytest.approx(errors_of_level["direct"], rel=1e-6)
     assert (tmp_path / "work_precision_killing.png").exists()
+
+
+def test_convergence_defaults_to_fieldsplit_and_refuses_earlier_runs(tmp_path):
+    command = [sys.executable, str(ROOT / "demos" / "convergence.py"), "--quick",
+               "--benchmark", "killing", "--levels", "1", "--out", str(tmp_path)]
+    result = run_command(command, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    run = tmp_path / "killing" / "h0.2_converged_fieldsplit"
+    provenance = json.loads((run / "provenance.json").read_text())
+    assert provenance["solver"]["method"] == "fieldsplit"
+    refused = run_command(command, timeout=120)
+    assert refused.returncode == 2 and f"--out {run}: already holds a run" in refused.stderr
+    again = run_command(command + ["--overwrite"], timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
 
 
 def test_perturbed_transient_against_a_finer_reference_level(tmp_path):

@@ -27,10 +27,10 @@ DIR/<benchmark>/h<h>_<preset>_<solver>. Folders that already hold runs are refus
 before any run unless --overwrite is given.
 
 Runtime, one process on the development machine (2 cores shared with other jobs),
-measured 2026-12-18: --quick --benchmark killing 20 s; --quick --work-precision (both
-benchmarks, every solver, both presets) 3 min. Full studies (README "Results"): the
-Killing benchmark's five levels to t = 10 took 91 min, the perturbed sphere's four and a
-reference level to t = 0.5 about 10 min.
+measured 2026-12-18: --quick --benchmark killing 4 s, with --work-precision (every
+solver, both presets) 43 s. Full studies (README "Results", the same machine): the
+Killing benchmark's five levels to t = 10 took 91 min; the perturbed sphere's four
+levels and a reference level to t = 0.5 spent 7.8 min in their time loops.
 """
 
 from __future__ import annotations

@@ -12,7 +12,8 @@ h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.1), t in [0, 10].
         [--out DIR] [--t-end T] [--set section.key=value ...] [--overwrite] [--plot-only]
 
 Runtime, one process on the development machine (2 cores shared with other jobs),
-measured 2026-12-18: --quick 17 s; the full run (6,906 vertices, 2,041 steps) 4.5 min.
+measured 2026-12-18: --quick 5 s; the full run (6,906 vertices, 2,041 steps) 3.9 and 4.5
+min in two runs (232 s, 268 s), the time loop about 115-130 ms a step.
 
 The paper's own preset blows up between t = 2 and 3 (README, "Numerical presets"), and its
 surface fails the surface checks before that (at t = 0.94 at the paper's h: the normal

@@ -13,10 +13,11 @@ no_flow); the figure is fig2_sweeps.png or fig4_sweeps.png there.
         [--overwrite] [--plot-only]
 
 Runtime, one process on the development machine (2 cores shared with other jobs),
-measured 2026-12-18: --quick 25 s (perturbed; 4 runs and no flow at h = 0.25 to
-t = 0.2); the full sweeps at the paper's h = 4.68e-2 (10 runs of 2,041 steps for Fig. 2,
-9 for Fig. 4) take about 45 min; at `--set surface.h=7.8e-2` (2,501 vertices) 15 min for
-Fig. 2, 12 min for Fig. 4.
+measured 2026-12-18: --quick 9 s (perturbed: 4 runs and no flow at h = 0.25 to t = 0.2),
+4 s (killing); at `--set surface.h=7.8e-2` (the paper's first level, 2,501 vertices,
+2,041 steps a run) 11.6 min for Fig. 2 (10 runs), 9.2 min for Fig. 4 (9 runs). At the
+paper's h = 4.68e-2 a run takes 4-5 min (fig1_perturbed_sphere.py), so a sweep about
+40-50 min (estimated, not run).
 """
 
 import pathlib

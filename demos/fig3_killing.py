@@ -12,7 +12,8 @@ demos/convergence.py. Re = 1, Be = 2, h = 4.68e-2, tau = 4.9e-3 (paper Sec. 4.2)
         [--plot-only]
 
 Runtime, one process on the development machine (2 cores shared with other jobs),
-measured 2026-12-18: --quick 15 s; the full run (6,906 vertices, 2,041 steps) 4.5 min.
+measured 2026-12-18: --quick 5 s; the full run (6,906 vertices, 2,041 steps) 4.8 min
+(291 s).
 """
 
 import pathlib

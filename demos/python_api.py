@@ -12,7 +12,7 @@
     .venv/bin/python demos/python_api.py [--out DIR] [--h H] [--steps N] [--overwrite]
 
 Runtime, one process on the development machine (2 cores shared with other jobs),
-measured 2026-12-18: 10 s at the defaults (h = 0.25, 10 + 20 steps).
+measured 2026-12-18: 5-10 s at the defaults (h = 0.25, 10 + 20 steps).
 """
 
 import argparse

@@ -232,3 +232,16 @@ def test_work_precision_figure_is_log_log_with_a_legend():
     axis = figure.axes[0]
     assert axis.get_xscale() == axis.get_yscale() == "log"
     assert len(axis.get_legend().get_texts()) == 2
+
+
+def test_the_gallery_is_small_and_each_figure_has_its_command():
+    readme = (ROOT / "README.md").read_text()
+    gallery = readme[readme.index("### Gallery"):readme.index("## Results")]
+    pictures = sorted((ROOT / "docs" / "gallery").glob("*.png"))
+    assert 3 <= len(pictures) <= 5
+    for picture in pictures:
+        assert picture.stat().st_size < 200_000, picture
+        assert f"](docs/gallery/{picture.name})" in gallery, picture.name
+        script = {"fig1": "fig1_perturbed_sphere.py", "fig2": "fig2_fig4_sweeps.py",
+                  "fig3": "fig3_killing.py", "fig4": "fig2_fig4_sweeps.py"}[picture.name[:4]]
+        assert f"demos/{script}" in gallery

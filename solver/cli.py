@@ -37,6 +37,20 @@ def quiet_logging() -> None:
         handler.setLevel(logging.WARNING)
     for name in ("ffcx", "UFL", "FFCX", "ufl"):
         logging.getLogger(name).setLevel(logging.WARNING)
+    # FFCx turns on logging.captureWarnings, which would print each of fluidsurf's
+    # warnings as "py.warnings: WARNING: fluidsurf: warning: ...": print the warning's
+    # own text (_format_warning) instead.
+    captured = logging.getLogger("py.warnings")
+    captured.propagate = False
+    if not captured.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_WarningText())
+        captured.addHandler(handler)
+
+
+class _WarningText(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        return record.getMessage().rstrip("\n")
 
 
 def _surface_parser(subparsers) -> None:

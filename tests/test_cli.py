@@ -88,3 +88,17 @@ def test_plot_replots_one_run_and_overlays_several(tmp_path):
                          timeout=120)
     assert result.returncode == 2
     assert f"{tmp_path / 'again'}: not a run folder: no measures.csv" in result.stderr
+
+
+def test_a_warning_is_one_line_of_fluidsurf_s_own(tmp_path):
+    """FFCx captures Python's warnings into logging; the CLI prints them as its own lines."""
+    mesh = tmp_path / "sphere.msh"
+    made = run_command([FLUIDSURF, "surface", "sphere", "--h", "0.3", "--out", str(mesh)])
+    assert made.returncode == 0, made.stderr
+    scene = tmp_path / "scene.toml"
+    scene.write_text(f'[surface]\nkind = "file"\npath = "{mesh}"\nh = 0.05\n[time]\ntau = 0.01\n'
+                     't_end = 0.01\n[output]\nplots = false\n')
+    result = run_command([FLUIDSURF, "run", str(scene), "--out", str(tmp_path / "out"), "--quiet"])
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if "is ignored for a file surface" in line]
+    assert len(lines) == 1 and lines[0].startswith("fluidsurf: warning: "), result.stderr

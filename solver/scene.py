@@ -1,6 +1,6 @@
 """Scenes: a TOML file -> validated frozen dataclasses -> the solver.
 
-    [surface]    kind, h, shape parameters or path, normals      (SurfaceSpec)
+    [surface]    kind, h, shape parameters or path (and frame_time), normals  (SurfaceSpec)
     [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
                  (three formulas of x, y, z, checked by solver/formula.py: never eval'd)
     [model]      Re, Be, omega_t, omega_a, surface, flow, bending, H0, volume, omega_v

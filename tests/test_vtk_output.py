@@ -196,7 +196,10 @@ print(json.dumps({"times": times, "cells": info.GetNumberOfCells(),
 def test_paraview_reads_the_series(serial_run, tmp_path):
     pvpython = shutil.which("pvpython")
     if pvpython is None:
-        pytest.skip("pvpython is not on PATH (Debian packages paraview and python3-paraview)")
+        # Debian 12's python3-paraview (which has pvpython) conflicts with python3-vtk9,
+        # which the rest of this file reads with: one of the two is installed at a time.
+        pytest.skip("pvpython is not on PATH (Debian packages paraview and python3-paraview, "
+                    "which replaces python3-vtk9)")
     out, _ = serial_run
     mesh = json.loads((out / "provenance.json").read_text())["mesh"]
     script = tmp_path / "read.py"

@@ -58,6 +58,26 @@ motion takes to X_i^m is X_i^(m-1) + tau w + O(tau^2).
 Linearisation around t^(m-1): <B v, v> ~ 2 <B v^(m-1), v> - <B v^(m-1), v^(m-1)>;
 2 grad_v V ~ 2 v^(m-1) . grad V (Oseen), plus 2 v . grad V^(m-1) - 2 v^(m-1) . grad V^(m-1)
 under inertia = "newton".
+
+Rigid modes (docs/momentum.md). The Helfrich force, the area and volume penalties and
+the multipliers' uniform forces (a uniform tension, a uniform pressure difference) are
+variations of functionals that rigid motions leave unchanged. So on a closed surface
+they exert no net force or torque: int f nu dA = 0 and int X x (f nu) dA = 0. Their
+discrete forces do not keep this. Tested with the normal parts of the rigid motions,
+alpha = (u + w x X) . nu, the term (1/Be)(grad H, grad alpha) gives (1/Be) int grad H .
+grad (u . nu_h) ~ (2/Be) u . int (H + 2) nu on the unit sphere (1 % apart at h = 0.1): the
+l = 1 part of the recovered curvature's error, 1.2e-4 at h = 0.1 and nearly all of the
+discrete net force there. A sphere at rest then accelerates as a rigid body, which
+viscosity does not damp. The solver can remove this part every step
+(solver/simulation.py, `_remove_rigid_modes`, RIGID_MODE_PROJECTION, off by default).
+With F_i = (f, phi_i) (`energy_force`, plus the volume multiplier's lambda c_i), the
+lumped masses m_i and the rigid normal velocities r_i = (nu_i, X_i x nu_i), it replaces
+F_i by F_i - m_i r_i . c, where c solves (sum_i m_i r_i r_i^T) c = sum_i r_i F_i: the
+force minus its lumped L2 projection onto the rigid normal velocities. With bending =
+"explicit" the Helfrich part is exact. H* (bending = "implicit"), the pressure and
+lambda are unknowns of the step, so the projection takes the last solve's values. A
+step's leftover net force is then their change over the step: zero at rest, and over
+many steps it telescopes instead of adding up.
 """
 
 from __future__ import annotations
@@ -129,5 +149,40 @@ def normal_velocity_row(unknowns: Unknowns, geometry: GeometryCoefficients,
         L += helfrich_force(H, K, H0, Be, alpha, dx)
 
     if choices.area_penalty:
-        L += parameters.omega_a / parameters.A0**2 * (parameters.A - parameters.A0) * H * alpha * dx
+        L += area_penalty_force(geometry, parameters, alpha, dx)
     return a, L
+
+
+def area_penalty_force(geometry: GeometryCoefficients, parameters: Parameters, alpha, dx):
+    """(omega_a / A0^2)(A - A0)(H, alpha): the paper's area penalty, a tension."""
+    return (parameters.omega_a / parameters.A0**2 * (parameters.A - parameters.A0)
+            * geometry.mean_curvature * alpha * dx)
+
+
+def energy_force(alpha, geometry: GeometryCoefficients, parameters: Parameters,
+                 choices: Choices, dx, curvature, tension=None):
+    """(F, alpha): the normal forces of the V row that derive from the model's energies,
+    None if there are none.
+
+    These are the Helfrich force with H0 and the area penalty. With `tension` (a
+    Constant: the mean of the last solve's pressure) they include the uniform part of the
+    area multiplier's force, the tension force of the potential p_mean A. `curvature` is
+    the H in the -Lap_S H part: the last solve's H* with bending = "implicit", H^m with
+    "explicit". The solver, with its rigid-mode projection on, removes this force's
+    rigid-mode part (module docstring, "Rigid modes"). It adds the volume penalty
+    (forms/volume.py) and the volume multiplier's force itself, since it knows the
+    scene's volume model.
+    """
+    H, K, H0, Be = geometry.mean_curvature, geometry.gauss_curvature, parameters.H0, parameters.Be
+    terms = []
+    if choices.bending != "none":
+        terms.append(1 / Be * ufl.inner(ufl.grad(curvature), ufl.grad(alpha)) * dx
+                     + 1 / Be * helfrich_lower_order(H, K, H0) * alpha * dx)
+    if choices.area_penalty:
+        terms.append(area_penalty_force(geometry, parameters, alpha, dx))
+    if tension is not None:  # the multiplier's force in normal_velocity_row, at p = tension
+        if choices.area_constraint == "discrete-divergence":
+            terms.append(tension * normal_divergence(alpha, geometry.normal) * dx)
+        else:
+            terms.append(-tension * H * alpha * dx)
+    return sum(terms[1:], terms[0]) if terms else None

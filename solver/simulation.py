@@ -29,7 +29,7 @@ from petsc4py import PETSc
 from fluidsurf.forms import common
 from fluidsurf.forms.curvature import implicit_curvature_row
 from fluidsurf.forms.measures import measure_forms
-from fluidsurf.forms.normal_velocity import normal_velocity_row
+from fluidsurf.forms.normal_velocity import energy_force, normal_velocity_row
 from fluidsurf.forms.pressure import pressure_row
 from fluidsurf.forms.tangential_velocity import tangential_velocity_row
 from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
@@ -57,6 +57,39 @@ KERNEL_COMPILE_FLAGS = ["-O3", "-march=native", "-g0", "-fassociative-math", "-f
 def compile_form(form: ufl.Form) -> fem.FormMetaClass:
     """A dolfinx form whose kernel is built with KERNEL_COMPILE_FLAGS."""
     return fem.form(form, jit_params={"cffi_extra_compile_args": KERNEL_COMPILE_FLAGS})
+
+
+#: Whether a Simulation removes the rigid-mode part of the normal forces of the model's
+#: energies and multipliers each step (_remove_rigid_modes; docs/momentum.md), unless its
+#: constructor says otherwise. Off by default: with it, a surface at rest stays at rest and
+#: the volume-multiplier ellipsoid no longer drifts, but the stationary state that
+#: tests/test_volume_constraint.py asserts for that ellipsoid at h = 0.2 is not reached by
+#: t = 40 (docs/momentum.md, "Why it is not the default").
+RIGID_MODE_PROJECTION = False
+
+#: Rigid modes whose normal part (lumped L2 norm) is below this fraction of the largest are
+#: left out of the rigid-mode projection (_remove_rigid_modes): on a sphere with radial
+#: normals, or a surface of revolution with exact normals, a rotation about an axis moves
+#: no vertex along its normal, and its column X_i x nu_i is round-off.
+RIGID_MODE_CUTOFF = 1e-10
+
+
+def rigid_mode_coefficients(gram: np.ndarray, net: np.ndarray) -> np.ndarray:
+    """c with gram c = net, on the modes above RIGID_MODE_CUTOFF (0 on the others).
+
+    gram = sum_i m_i r_i r_i^T (6 x 6), net = sum_i r_i F_i. The modes are scaled to unit
+    norm first, so a rotation that moves the vertices little along their normals (a
+    near-sphere) is resolved as well as a translation; a least-squares solve takes the
+    case of modes that coincide.
+    """
+    scale = np.sqrt(np.maximum(np.diag(gram), 0.0))
+    keep = scale > RIGID_MODE_CUTOFF * scale.max()
+    coefficients = np.zeros(len(net))
+    if np.any(keep):
+        kept = scale[keep]
+        scaled = gram[np.ix_(keep, keep)] / np.outer(kept, kept)
+        coefficients[keep] = np.linalg.lstsq(scaled, net[keep] / kept, rcond=1e-12)[0] / kept
+    return coefficients
 
 
 class SimulationFailure(RuntimeError):
@@ -93,13 +126,18 @@ class Simulation:
         cell loop (solver/cell_assembly.py; in parallel through PETSc's COO assembly);
         False uses dolfinx's block assembly and a copy (the two agree to rounding,
         tests/test_cell_assembly.py).
+    rigid_mode_projection: remove the rigid-mode part of the energies' and multipliers'
+        normal forces each step (_remove_rigid_modes); None: RIGID_MODE_PROJECTION.
     """
 
     def __init__(self, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD,
-                 surface: Surface | None = None, cell_assembly: bool = True):
+                 surface: Surface | None = None, cell_assembly: bool = True,
+                 rigid_mode_projection: bool | None = None):
         self.scene = scene
         self.comm = comm
         self.cell_assembly = cell_assembly
+        self.rigid_mode_projection = (RIGID_MODE_PROJECTION if rigid_mode_projection is None
+                                      else bool(rigid_mode_projection))
         self.numerics = scene.resolved_numerics()
         self.surface = surface or create_surface(scene.surface, comm)
         self.geometry = self.surface.vertex_geometry
@@ -161,6 +199,10 @@ class Simulation:
         self._previous_normals = np.empty_like(self.normals)  # nu^(m-1) during a move
         self.t, self.step_index = 0.0, 0
         self._update_geometry_coefficients()
+        if self.rigid_mode_projection:
+            # H* of "the last solve" at t = 0 is H^0: the first step's projection takes the
+            # bending force at it (_remove_rigid_modes); it is also the first initial guess.
+            self.H_star.x.array[:] = self.mean_curvature.x.array
         self.v_old.x.array[:] = initial_tangential_velocity(
             scene, self.geometry.x, self.normals).ravel()
         self.v.x.array[:] = self.v_old.x.array
@@ -358,6 +400,21 @@ class Simulation:
         self.a = [[compile_form(rows[i][0][j]) if rows[i][0].get(j) is not None else None
                    for j in fields] for i in fields]
         self.L = [compile_form(rows[i][1]) if rows[i][1] is not None else None for i in fields]
+        # The energies' force, whose rigid-mode part each step removes (_remove_rigid_modes).
+        self.energy_force, self._rigid_mode_rows = None, None
+        self._tension = (fem.Constant(self.mesh, PETSc.ScalarType(0.0))  # the last solve's
+                         if "p" in fields and self.rigid_mode_projection  # mean pressure
+                         else None)
+        if "V" in fields and self.rigid_mode_projection:
+            curvature = self.H_star if self.choices.bending == "implicit" else self.mean_curvature
+            force = energy_force(unknowns.test["V"], geometry, self.parameters, self.choices,
+                                 dx, curvature, self._tension)
+            if self.scene.model.volume == "penalty":
+                penalty = volume_penalty_force(unknowns, self.parameters, dx)
+                force = penalty if force is None else force + penalty
+            if force is not None:
+                self.energy_force = compile_form(force)
+                self._energy_force_values = fem.Function(self.scalar_space)
         self.maps = [(space.dofmap.index_map, space.dofmap.index_map_bs)
                      for space in self.field_spaces]
         self.A = create_matrix_block(self.a)
@@ -443,6 +500,42 @@ class Simulation:
             self.interleaving.to_interleaved(self.b, self.interleaving.rhs)
         if self.volume_variation is not None:
             self._assemble_volume_vector()
+        if self.energy_force is not None:
+            self._remove_rigid_modes()
+
+    def _remove_rigid_modes(self):
+        """Take the rigid-mode part of the energies' force off the V row's right-hand side
+        (forms/normal_velocity.py, "Rigid modes"; docs/momentum.md).
+
+        F_i = (f, phi_i) of `energy_force` (with the uniform tension of the last solve's
+        mean pressure), plus lambda c_i of the volume multiplier (the last solve's lambda);
+        r_i = (nu_i, X_i x nu_i), so that the normal velocity of the rigid motion
+        u + w x X at vertex i is (u, w) . r_i. The row gets -m_i r_i . c with
+        (sum_i m_i r_i r_i^T) c = sum_i r_i F_i, so that the force's net force and torque,
+        sum_i F_i nu_i and sum_i F_i X_i x nu_i, are zero.
+        """
+        n = self.geometry.n_owned
+        if self._tension is not None:
+            self._tension.value = (self.geometry.integrate(self.p.x.array[: self.geometry.n_local])
+                                   / self.parameters.A.value)
+        values = self._energy_force_values.x
+        values.array[:] = 0.0
+        fem.assemble_vector(values.array, self.energy_force)
+        values.scatter_reverse(la.ScatterMode.add)
+        force = values.array[:n]
+        if self.volume_variation is not None:  # A x - lambda c = b: the force lambda c_i
+            force = force + self.volume_multiplier * self._volume_blocks[self.fields.index("V")][:n]
+        normals, mass = self.normals[:n], self.geometry.mass[:n]
+        modes = np.hstack([normals, np.cross(self.geometry.x[:n], normals)])
+        sums = self.comm.allreduce(np.concatenate(
+            [modes.T @ force, ((modes.T * mass) @ modes).ravel()]), op=MPI.SUM)
+        coefficients = rigid_mode_coefficients(sums[6:].reshape(6, 6), sums[:6])
+        if self._rigid_mode_rows is None:  # the V row of each owned vertex, local indices
+            first_vertex = self.geometry.index_map.local_range[0]
+            self._rigid_mode_rows = (self.interleaving.global_index(
+                first_vertex + np.arange(n), self.fields.index("V"))
+                - self.interleaving.rhs.getOwnershipRange()[0])
+        self.interleaving.rhs.array[self._rigid_mode_rows] -= mass * (modes @ coefficients)
 
     def _assemble_volume_vector(self):
         variation = self._volume_variation_values.x

@@ -131,6 +131,12 @@ class Numerics:
             pulls every triangle towards an equilateral shape, against the conformal
             condition: the weight of that energy in a step is mesh_relaxation_rate * tau
             (0: the conformal condition alone, which lets a mesh at rest drift).
+        rigid_mode_projection: remove, every step, the rigid-motion part (net force and
+            torque) of the normal force of the energies and multipliers, which the
+            discrete curvature gives a spurious one (docs/momentum.md): a surface at rest
+            then stays at rest. Off in both presets: with it, the volume-multiplier
+            ellipsoid of tests/test_volume_constraint.py does not reach the stationary
+            state that test asserts by t = 40.
         quadrature_degree: of every integral.
     """
 
@@ -145,6 +151,7 @@ class Numerics:
     inertia: str | None = None
     mesh_motion: str | None = None
     mesh_relaxation_rate: float | None = None
+    rigid_mode_projection: bool | None = None
     quadrature_degree: int | None = None
 
 
@@ -152,12 +159,14 @@ PRESETS = {
     # The closest reading of the printed scheme that runs the paper's benchmarks.
     "paper": dict(D=62.5, bending="explicit", viscous="cartesian", area_constraint="curvature",
                   area_penalty=True, area_correction=False, normal="evolved", inertia="oseen",
-                  mesh_motion="normal", mesh_relaxation_rate=200.0, quadrature_degree=4),
+                  mesh_motion="normal", mesh_relaxation_rate=200.0,
+                  rigid_mode_projection=False, quadrature_degree=4),
     # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
     "converged": dict(D=0.0, bending="implicit", viscous="covariant",
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",
-                      mesh_motion="normal", mesh_relaxation_rate=200.0, quadrature_degree=4),
+                      mesh_motion="normal", mesh_relaxation_rate=200.0,
+                      rigid_mode_projection=False, quadrature_degree=4),
 }
 
 

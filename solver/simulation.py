@@ -59,14 +59,6 @@ def compile_form(form: ufl.Form) -> fem.FormMetaClass:
     return fem.form(form, jit_params={"cffi_extra_compile_args": KERNEL_COMPILE_FLAGS})
 
 
-#: Whether a Simulation removes the rigid-mode part of the normal forces of the model's
-#: energies and multipliers each step (_remove_rigid_modes; docs/momentum.md), unless its
-#: constructor says otherwise. Off by default: with it, a surface at rest stays at rest and
-#: the volume-multiplier ellipsoid no longer drifts, but the stationary state that
-#: tests/test_volume_constraint.py asserts for that ellipsoid at h = 0.2 is not reached by
-#: t = 40 (docs/momentum.md, "Why it is not the default").
-RIGID_MODE_PROJECTION = False
-
 #: Rigid modes whose normal part (lumped L2 norm) is below this fraction of the largest are
 #: left out of the rigid-mode projection (_remove_rigid_modes): on a sphere with radial
 #: normals, or a surface of revolution with exact normals, a rotation about an axis moves
@@ -127,7 +119,8 @@ class Simulation:
         False uses dolfinx's block assembly and a copy (the two agree to rounding,
         tests/test_cell_assembly.py).
     rigid_mode_projection: remove the rigid-mode part of the energies' and multipliers'
-        normal forces each step (_remove_rigid_modes); None: RIGID_MODE_PROJECTION.
+        normal forces each step (_remove_rigid_modes); None: the scene's [numerics]
+        rigid_mode_projection.
     """
 
     def __init__(self, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD,
@@ -136,9 +129,10 @@ class Simulation:
         self.scene = scene
         self.comm = comm
         self.cell_assembly = cell_assembly
-        self.rigid_mode_projection = (RIGID_MODE_PROJECTION if rigid_mode_projection is None
-                                      else bool(rigid_mode_projection))
         self.numerics = scene.resolved_numerics()
+        self.rigid_mode_projection = bool(self.numerics["rigid_mode_projection"]
+                                          if rigid_mode_projection is None
+                                          else rigid_mode_projection)
         self.surface = surface or create_surface(scene.surface, comm)
         self.geometry = self.surface.vertex_geometry
         mesh = self.mesh = self.surface.mesh
@@ -361,6 +355,8 @@ class Simulation:
                 terms.append(f"volume {self.scene.model.volume}")
         if self.ale:
             terms.append("ALE")
+        if self.energy_force is not None:
+            terms.append("rigid-mode projection")
         return terms
 
     def _build_system(self):

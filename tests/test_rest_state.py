@@ -6,8 +6,8 @@ Helfrich force vanishes on it; with H0 != 0 the pressure balances it. Its discre
 normal forces have a net force, mostly the l = 1 part of the recovered curvature's
 error, and no viscous term damps a rigid motion. So without the projection the sphere
 accelerates as a rigid body, and its kinetic energy and |L| grow without bound. The
-projection is off by default (RIGID_MODE_PROJECTION); these tests switch it on per
-Simulation.
+projection is off by default ([numerics] rigid_mode_projection); these tests switch it
+on per Simulation.
 """
 
 import math

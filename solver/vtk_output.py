@@ -443,22 +443,9 @@ def _read_piece(path) -> dict:
         if m and (cells.min() < 0 or cells.max() >= n):
             raise SurfaceError(f"{path}: vertex index out of range in the cells: allowed "
                                f"[0, {n - 1}]")
-        point_data = {}
-        for array in piece.findall("PointData/DataArray"):
-            values = reader.read(array)
-            if len(values) != n:
-                raise SurfaceError(f"{path}: point data {array.get('Name')!r} has {len(values)} "
-                                   f"tuples for {n} points")
-            point_data[array.get("Name")] = values
-        cell_data = {}
-        for array in piece.findall("CellData/DataArray"):
-            values = reader.read(array)
-            if len(values) != m:
-                raise SurfaceError(f"{path}: cell data {array.get('Name')!r} has {len(values)} "
-                                   f"tuples for {m} cells")
-            cell_data[array.get("Name")] = values
-        parts.append({"x": x, "cells": cells, "point_data": point_data,
-                      "cell_data": cell_data})
+        parts.append({"x": x, "cells": cells,
+                      "point_data": _data_arrays(reader, piece, "PointData", n, "point", path),
+                      "cell_data": _data_arrays(reader, piece, "CellData", m, "cell", path)})
     if len(parts) == 1:
         return {**parts[0], "time": time}
     return {**_concatenate(path, parts), "time": time}
@@ -577,3 +564,16 @@ def read_series(pvd_path) -> list[tuple[float, str]]:
             raise SurfaceError(f"{path}: DataSet timestep {t!r} is not finite")
         frames.append((t, str(_relative_file(path, data_set.get("file"), "DataSet"))))
     return frames
+
+
+def _data_arrays(reader, piece, section: str, count: int, kind: str, path) -> dict:
+    """A piece's PointData or CellData arrays by name, each checked to hold `count`
+    tuples (kind: "point" or "cell", for the message)."""
+    arrays = {}
+    for array in piece.findall(f"{section}/DataArray"):
+        values = reader.read(array)
+        if len(values) != count:
+            raise SurfaceError(f"{path}: {kind} data {array.get('Name')!r} has {len(values)} "
+                               f"tuples for {count} {kind}s")
+        arrays[array.get("Name")] = values
+    return arrays

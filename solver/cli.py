@@ -22,7 +22,7 @@ import warnings
 
 from fluidsurf.solver.errors import InputError, RunInterrupted, SurfaceError
 
-SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere")
+SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "harmonic-sphere")
 
 
 def quiet_logging() -> None:
@@ -56,10 +56,11 @@ class _WarningText(logging.Formatter):
 def _surface_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "surface", help="build or read a surface and report its geometry",
-        description="Build a gmsh surface (sphere | ellipsoid | torus | perturbed-sphere) "
-        "or read a closed triangulated surface file, and report mesh statistics and, "
-        "where the exact shape is known, the errors of the normal, H and K.")
-    parser.add_argument("surface", help="sphere | ellipsoid | torus | perturbed-sphere | FILE")
+        description="Build a gmsh surface (sphere | ellipsoid | torus | perturbed-sphere "
+        "| harmonic-sphere) or read a closed triangulated surface file, and report mesh "
+        "statistics and, where the exact shape is known, the errors of the normal, H and K.")
+    parser.add_argument("surface", help="sphere | ellipsoid | torus | perturbed-sphere | "
+                        "harmonic-sphere | FILE")
     parser.add_argument("--h", type=float, default=0.1, help="target edge length (default 0.1)")
     parser.add_argument("--radius", type=float, default=1.0, help="sphere radius (default 1)")
     parser.add_argument("--a", type=float, default=1.0, help="ellipsoid semi-axis x (default 1)")
@@ -70,6 +71,11 @@ def _surface_parser(subparsers) -> None:
     parser.add_argument("--r0", type=float, default=0.4,
                         help="perturbed sphere amplitude, r = 1 + r0 cos(phi) sin(3 theta) "
                         "(default 0.4)")
+    parser.add_argument("--l", type=int, default=2,
+                        help="harmonic sphere degree, r = 1 + amplitude P_l(cos theta), "
+                        "2 <= l <= 8 (default 2)")
+    parser.add_argument("--amplitude", type=float, default=0.01,
+                        help="harmonic sphere amplitude (default 0.01)")
     parser.add_argument("--normals", default="auto",
                         help="initial normal source: auto | exact | gmsh | mesh-angle | "
                         "mesh-area | mesh-fit (default auto: gmsh for CAD shapes, exact for "
@@ -87,8 +93,10 @@ def _run_surface(args) -> int:
 
     comm = MPI.COMM_WORLD
     kind, path = (args.surface, None) if args.surface in SURFACE_KINDS else ("file", args.surface)
+    harmonic = dict(l=args.l, amplitude=args.amplitude) if kind == "harmonic-sphere" else {}
     spec = SurfaceSpec(kind=kind, path=path, h=args.h, radius=args.radius, a=args.a, b=args.b,
-                       c=args.c, R=args.R, r=args.r, r0=args.r0, normals=args.normals)
+                       c=args.c, R=args.R, r=args.r, r0=args.r0, normals=args.normals,
+                       **harmonic)
     if args.out:
         from fluidsurf.solver.output import check_output_path
 

@@ -51,15 +51,21 @@ from fluidsurf.solver.vertex_geometry import VertexGeometry
 
 log = logging.getLogger(__name__)
 
-KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "file")
+KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "harmonic-sphere", "file")
 #: The target edge length of a gmsh surface whose spec sets none.
 DEFAULT_H = 0.1
+#: The harmonic sphere's degree and amplitude when its spec sets none.
+DEFAULT_L = 2
+DEFAULT_AMPLITUDE = 0.01
+#: The degrees of the harmonic sphere (l = 0 changes the area, l = 1 is a translation).
+HARMONIC_DEGREES = range(2, 9)
 NORMAL_SOURCES = ("auto", "exact", "gmsh", "mesh-angle", "mesh-area", "mesh-fit")
 # What "auto" resolves to: the CAD normal where gmsh has the CAD surface, the closed
-# form for the radially mapped perturbed sphere (gmsh only knows the unit sphere), and
-# the triangulation's own normal for a file.
+# form for the radially mapped perturbed and harmonic spheres (gmsh only knows the unit
+# sphere), and the triangulation's own normal for a file.
 AUTO_NORMAL_SOURCE = {"sphere": "gmsh", "ellipsoid": "gmsh", "torus": "gmsh",
-                      "perturbed-sphere": "exact", "file": "mesh-fit"}
+                      "perturbed-sphere": "exact", "harmonic-sphere": "exact",
+                      "file": "mesh-fit"}
 
 
 def _require(condition: bool, key: str, value, allowed: str) -> None:
@@ -72,15 +78,20 @@ class SurfaceSpec:
     """What surface to build, validated on construction.
 
     Attributes:
-        kind: sphere | ellipsoid | torus | perturbed-sphere | file.
+        kind: sphere | ellipsoid | torus | perturbed-sphere | harmonic-sphere | file.
         h: target edge length of the gmsh mesh (on the unit sphere for the perturbed
-            sphere, which is then mapped radially), 0 < h <= the shape's smallest
+            and harmonic spheres, then mapped radially), 0 < h <= the shape's smallest
             length / 2; unset, DEFAULT_H. A file's triangles are its mesh: its h is
             None, and an h given for it is kept as `given_h` (a run warns about it).
         radius: sphere radius R > 0.
         a, b, c: ellipsoid semi-axes along x, y, z, all > 0.
         R, r: torus major and tube radius, 0 < r < R.
         r0: perturbation of r = 1 + r0 cos(phi) sin(3 theta), |r0| < 1 (r > 0).
+        l, amplitude: the harmonic sphere r = 1 + amplitude P_l(cos theta) (theta polar
+            from +z, P_l the Legendre polynomial, P_l(1) = 1), an integer 2 <= l <= 8 and
+            |amplitude| < 1 (r > 0); unset, DEFAULT_L and DEFAULT_AMPLITUDE. Only for
+            kind = "harmonic-sphere" (None for every other kind, so that their scenes
+            and states do not carry them).
         path: surface file for kind = "file" (.msh via gmsh; a run's surface.pvd,
             .pvtu, .vtu or state.npz; anything meshio reads).
         normals: initial normal source, one of NORMAL_SOURCES ("auto" picks per kind).
@@ -96,6 +107,8 @@ class SurfaceSpec:
     R: float = 1.0
     r: float = 0.4
     r0: float = 0.4
+    l: int | None = None
+    amplitude: float | None = None
     path: str | None = None
     normals: str = "auto"
     frame_time: float | None = None
@@ -104,9 +117,21 @@ class SurfaceSpec:
         _require(self.kind in KINDS, "kind", self.kind, " | ".join(KINDS))
         _require(self.normals in NORMAL_SOURCES, "normals", self.normals,
                  " | ".join(NORMAL_SOURCES))
-        for key in ("h", "radius", "a", "b", "c", "R", "r", "r0", "frame_time"):
+        if self.kind != "harmonic-sphere":
+            for key in ("l", "amplitude"):
+                _require(getattr(self, key) is None, key, getattr(self, key),
+                         'only with kind = "harmonic-sphere"')
+        else:
+            if self.l is None:
+                object.__setattr__(self, "l", DEFAULT_L)
+            if self.amplitude is None:
+                object.__setattr__(self, "amplitude", DEFAULT_AMPLITUDE)
+            _require(isinstance(self.l, int) and not isinstance(self.l, bool)
+                     and self.l in HARMONIC_DEGREES, "l", self.l,
+                     f"an integer {HARMONIC_DEGREES[0]} <= l <= {HARMONIC_DEGREES[-1]}")
+        for key in ("h", "radius", "a", "b", "c", "R", "r", "r0", "amplitude", "frame_time"):
             value = getattr(self, key)
-            if value is None and key in ("h", "frame_time"):
+            if value is None and key in ("h", "amplitude", "frame_time"):
                 continue
             _require(isinstance(value, (int, float)) and math.isfinite(value), key, value,
                      "a finite number")
@@ -144,6 +169,11 @@ class SurfaceSpec:
             _require(abs(self.r0) < 1, "r0", self.r0,
                      "-1 < r0 < 1 (the radius 1 + r0 cos(phi) sin(3 theta) must stay positive)")
             _require(self.h <= 0.5, "h", self.h, "0 < h <= 0.5")
+        elif self.kind == "harmonic-sphere":
+            _require(abs(self.amplitude) < 1, "amplitude", self.amplitude,
+                     "-1 < amplitude < 1 (the radius 1 + amplitude P_l(cos theta) must stay "
+                     "positive)")
+            _require(self.h <= 0.5, "h", self.h, "0 < h <= 0.5")
         if self.normals == "gmsh":
             _require(self.kind in ("sphere", "ellipsoid", "torus"), "normals", self.normals,
                      "gmsh normals only for sphere | ellipsoid | torus")
@@ -170,6 +200,8 @@ class SurfaceSpec:
             return exact.Torus(self.R, self.r)
         if self.kind == "perturbed-sphere":
             return exact.PerturbedSphere(self.r0)
+        if self.kind == "harmonic-sphere":
+            return exact.HarmonicSphere(self.l, self.amplitude)
         return None
 
     @property
@@ -277,14 +309,14 @@ def build_gmsh_surface(spec: SurfaceSpec) -> RawSurface:
             occ.dilate([(3, ball)], 0, 0, 0, spec.a, spec.b, spec.c)
         elif spec.kind == "torus":
             occ.addTorus(0, 0, 0, spec.R, spec.r)
-        elif spec.kind == "perturbed-sphere":
+        elif spec.kind in ("perturbed-sphere", "harmonic-sphere"):
             occ.addSphere(0, 0, 0, 1.0)
         mesh_cad_surface(gmsh, spec.h)
         tags, x, cells = _gmsh_triangles(gmsh)
         normals = _gmsh_node_normals(gmsh, tags) if spec.normal_source == "gmsh" else None
-    if spec.kind == "perturbed-sphere":
+    if spec.kind in ("perturbed-sphere", "harmonic-sphere"):
         direction = x / np.linalg.norm(x, axis=1)[:, None]
-        x = exact.PerturbedSphere(spec.r0).radius(direction)[:, None] * direction
+        x = spec.exact_shape.radius(direction)[:, None] * direction
     return RawSurface(x=x, cells=cells, normals=normals)
 
 

@@ -29,6 +29,24 @@ def test_human_report_names_the_errors(tmp_path):
     assert out.exists() and out.with_suffix(".h5").exists()
 
 
+def test_every_built_surface_kind_is_a_command_line_kind():
+    from fluidsurf.solver.cli import SURFACE_KINDS
+    from fluidsurf.solver.surfaces import KINDS
+
+    assert sorted(SURFACE_KINDS) == sorted(k for k in KINDS if k != "file")
+
+
+def test_harmonic_sphere_degree_and_amplitude_reach_the_surface():
+    """--l and --amplitude build the mode; an l outside 2..8 is refused, naming it."""
+    result = run_command([FLUIDSURF, "surface", "harmonic-sphere", "--l", "3", "--amplitude",
+                          "0.05", "--h", "0.15", "--json"], timeout=120)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["normal_source"] == "exact" and report["genus"] == 0
+    refused = run_command([FLUIDSURF, "surface", "harmonic-sphere", "--l", "1"], timeout=120)
+    assert refused.returncode == 2 and "l = 1" in refused.stderr, refused.stderr
+
+
 def test_unknown_output_format_is_rejected_first(tmp_path):
     result = run_command([FLUIDSURF, "surface", "sphere", "--out", str(tmp_path / "x.foo")],
                          timeout=60)

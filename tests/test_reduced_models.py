@@ -21,6 +21,7 @@ FULL = ["viscous", "normal penalty", "inertia", "inextensibility", "bending", "a
 DEMO_SCENES = {
     "perturbed_sphere.toml": (["V", "v", "p", "H"], FULL),
     "killing.toml": (["V", "v", "p", "H"], FULL),
+    "linear_modes.toml": (["V", "v", "p", "H"], FULL),
     "fixed_sphere_stokes.toml": (["v", "p"], ["viscous", "normal penalty", "incompressibility"]),
     "no_flow.toml": (["V", "H"], ["bending", "area penalty"]),
     "no_bending.toml": (["V", "v", "p"], ["viscous", "normal penalty", "inertia",

@@ -433,3 +433,69 @@ def test_broken_run_outputs_are_surface_errors_naming_the_file(earlier_run, tmp_
     assert result.stderr.strip().splitlines() == [
         f"fluidsurf: error: {tmp_path / 'missing_frame.pvd'}: frame gone.pvtu (t = 0): "
         f"{tmp_path / 'gone.pvtu'}: no such file"]
+
+
+# -- the harmonic sphere r = 1 + amplitude P_l(cos theta) ----------------------------
+
+
+@pytest.mark.parametrize("fields, key", [
+    (dict(l=1), "surface.l"), (dict(l=9), "surface.l"), (dict(l=2.0), "surface.l"),
+    (dict(l=True), "surface.l"), (dict(amplitude=1.0), "surface.amplitude"),
+    (dict(amplitude=-1.0), "surface.amplitude"),
+    (dict(amplitude=float("nan")), "surface.amplitude"), (dict(h=0.6), "surface.h"),
+])
+def test_harmonic_sphere_parameters_out_of_range(fields, key):
+    with pytest.raises(InputError) as error:
+        SurfaceSpec(kind="harmonic-sphere", **fields)
+    assert str(error.value).startswith(key) and "allowed" in str(error.value)
+
+
+@pytest.mark.parametrize("kind, fields", [("sphere", dict(l=2)),
+                                          ("perturbed-sphere", dict(amplitude=0.1))])
+def test_harmonic_keys_belong_to_the_harmonic_sphere_only(kind, fields):
+    with pytest.raises(InputError, match='only with kind = "harmonic-sphere"'):
+        SurfaceSpec(kind=kind, **fields)
+
+
+def test_harmonic_sphere_is_built_on_the_exact_surface():
+    default = SurfaceSpec(kind="harmonic-sphere")
+    assert (default.l, default.amplitude, default.normal_source) == (2, 0.01, "exact")
+    surface = cached_surface(kind="harmonic-sphere", h=0.1, l=3, amplitude=0.3)
+    x = surface.vertex_geometry.x
+    length = np.linalg.norm(x, axis=1)
+    assert np.max(np.abs(length - surface.exact_shape.radius(x / length[:, None]))) < 1e-12
+    # r = 1 + amplitude P_3(+-1) = 1 +- amplitude at the poles (vertices of gmsh's sphere).
+    z = x[:, 2] / length
+    assert length[np.argmax(z)] == pytest.approx(1.3, abs=1e-9)
+    assert length[np.argmin(z)] == pytest.approx(0.7, abs=1e-9)
+    assert surface.normal_source == "exact"
+    report = surface_report(surface)
+    assert report["euler_characteristic"] == 2 and report["min_quality"] > 0.3
+    assert report["normal_error_max"] < 1e-12
+    # H and K reconstructed from the exact normals converge at second order: L2 errors
+    # 0.453 / 0.589 at h = 0.2, 0.128 / 0.170 at h = 0.1, 0.038 / 0.050 at h = 0.05.
+    coarse = surface_report(cached_surface(kind="harmonic-sphere", h=0.2, l=3, amplitude=0.3))
+    assert report["H_error_l2"] < 0.15 and report["K_error_l2"] < 0.2
+    assert coarse["H_error_l2"] > 3 * report["H_error_l2"]
+    assert coarse["K_error_l2"] > 3 * report["K_error_l2"]
+    raw = build_raw_surface(SurfaceSpec(kind="harmonic-sphere", h=0.1, l=3, amplitude=0.3))
+    assert len(geometry.self_intersections(raw.x, raw.cells).pairs) == 0
+
+
+def test_harmonic_sphere_scene_keys():
+    """l and amplitude are [surface] keys (ints and floats checked like every key), and
+    only a harmonic sphere's scene carries them (a sphere's scene.toml, and its state's
+    fingerprint, are those of before)."""
+    from fluidsurf.solver.scene import scene_from_dict
+
+    base = {"surface": {"kind": "harmonic-sphere", "h": 0.2},
+            "time": {"tau": 0.01, "t_end": 0.1}}
+    scene = scene_from_dict(base, overrides=["surface.l=3", "surface.amplitude=0.01"])
+    assert scene.as_dict()["surface"]["l"] == 3
+    assert scene.as_dict()["surface"]["amplitude"] == 0.01
+    sphere = scene_from_dict({"surface": {"kind": "sphere"}, "time": {"tau": 0.01}})
+    assert not {"l", "amplitude"} & set(sphere.as_dict()["surface"])
+    with pytest.raises(InputError, match=r"\[surface\] l = 2.5 has the wrong type"):
+        scene_from_dict(base, overrides=["surface.l=2.5"])
+    with pytest.raises(InputError, match="surface.l=1.*allowed an integer 2 <= l <= 8"):
+        scene_from_dict(base, overrides=["surface.l=1"])

@@ -710,15 +710,21 @@ class Simulation:
         self.comm.Allreduce(x.min(axis=0) if len(x) else np.full(3, np.inf), low, op=MPI.MIN)
         self.comm.Allreduce(x.max(axis=0) if len(x) else np.full(3, -np.inf), high, op=MPI.MAX)
         drift = self.geometry.normal_drift_deg(self.normals)
-        # e = || div_S v - V H ||: div_S v of the P1 field recovered at the vertices
-        # (lumped projection, as the scheme recovers grad V, grad p and B), so that e
-        # measures the scheme and not the piecewise-constant div of P1 (forms/measures.py).
+        # e = || div_S v - V H ||, div_S v of the P1 field at the vertices from quadratic
+        # fits over each 1-ring (O(h^2) on any mesh, exact for fields linear in X such
+        # as the sphere's Killing fields; solver/gradient_fit.py), so that e measures the
+        # scheme and not the recovery. div_error_vertex: div_S v from the lumped
+        # projection, as the scheme recovers grad V, grad p and B (O(h): it caps e's
+        # observed order near 1.3 on gmsh meshes); forms/measures.py.
         n = self.geometry.n_local
-        gradient = self.geometry.recover_vector_gradient(self.v.x.array[: 3 * n].reshape(-1, 3))
+        velocity = self.v.x.array[: 3 * n].reshape(-1, 3)
+        VH = self.V.x.array[:n] * self.mean_curvature.x.array[:n]
+        fitted = self.geometry.fitted_vector_gradient(velocity, self.normals)
+        divergence_error = self.geometry.l2_norm(np.einsum("nii->n", fitted) - VH)
+        gradient = self.geometry.recover_vector_gradient(velocity)
         divergence = np.einsum("nii->n", gradient) - np.einsum(
             "ni,nij,nj->n", self.normals, gradient, self.normals)
-        divergence_error = self.geometry.l2_norm(
-            divergence - self.V.x.array[:n] * self.mean_curvature.x.array[:n])
+        vertex_divergence_error = self.geometry.l2_norm(divergence - VH)
         return {
             "step": self.step_index, "t": self.t,
             "E_T": values["E_T"], "E_N": values["E_N"], "sigma_S": values["sigma_S"],
@@ -733,6 +739,7 @@ class Simulation:
             "ksp_its": (self.last_stats.iterations if self.last_stats
                         else self.restored_iterations),
             "factorizations": self.solver.total.factorizations,
+            "div_error_vertex": vertex_divergence_error,
             "div_error_cellwise": math.sqrt(max(values["div_error_cellwise_squared"], 0.0)),
             "div_error_extended": math.sqrt(max(values["div_error_extended_squared"], 0.0)),
             # Be = infinity without bending: no bending energy.

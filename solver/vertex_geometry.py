@@ -22,6 +22,7 @@ from dolfinx import fem, la
 from mpi4py import MPI
 
 from fluidsurf import geometry
+from fluidsurf.solver import gradient_fit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,6 +87,8 @@ class VertexGeometry:
         self._sum_vector = la.vector(self.index_map, bs=3)
         self._sum_tensor = la.vector(self.index_map, bs=9)
         self._sum_moments = None  # allocated on first use of fitted_normals
+        self._edge_pairs = None  # the owned cells' directed edges, for fitted gradients
+        self._sum_fit = self._sum_continued = None
         self.mass = np.empty(self.n_local)
         self.refresh()
 
@@ -150,6 +153,31 @@ class VertexGeometry:
             self._sum_tensor, lambda out: geometry.accumulate_vector_gradient(
                 self.x, self.owned_cells, field, out))
         return (gradient_sum / self.mass[:, None]).reshape(-1, 3, 3)
+
+    def fitted_vector_gradient(self, field: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """grad_S of a P1^3 field at the vertices from quadratic least-squares fits over
+        each vertex's 1-ring, (n_local, 3, 3), row i the gradient of component i, tangent
+        to the fitted surface. O(h^2) on any mesh, where the lumped projection
+        (recover_vector_gradient) is O(h). `normals` only orient the fits' planes: their
+        error is absorbed by the fitted height (solver/gradient_fit.py)."""
+        if self._edge_pairs is None:
+            self._edge_pairs = gradient_fit.EdgePairs(self.owned_cells, self.n_local)
+            self._sum_fit = la.vector(self.index_map, bs=gradient_fit.FIT_COLUMNS)
+            self._sum_continued = la.vector(self.index_map,
+                                            bs=gradient_fit.CONTINUATION_COLUMNS)
+        field = np.ascontiguousarray(field, dtype=np.float64)
+        frames = geometry.tangent_frames(normals)
+        x = self.x
+        sums = self._vertex_sum(self._sum_fit, lambda out: gradient_fit.accumulate_fit_sums(
+            x, self._edge_pairs, frames, field, out))
+        coefficients, fitted = gradient_fit.solve_fits(sums)
+        gradients = gradient_fit.chart_gradients(coefficients, frames)
+        if self.comm.allreduce(int(np.count_nonzero(~fitted)), op=MPI.SUM):
+            continued = self._vertex_sum(
+                self._sum_continued, lambda out: gradient_fit.accumulate_continued_gradients(
+                    x, self._edge_pairs, frames, coefficients, fitted, out))
+            gradient_fit.finish_continued_gradients(gradients, fitted, continued)
+        return gradients
 
     def vertex_normals(self, weighting: str = "angle") -> np.ndarray:
         """Unit vertex normals of the triangulation, weighted by angle or area (a copy).

@@ -1,7 +1,9 @@
 """Convergence and work-precision: error against (h, tau) and against wall time.
 
 Killing benchmark: e = ||div_S v - V H|| at t_end on the paper's levels (h^2/tau fixed,
-Sec. 4.3), with EOC_h = log(e_i/e_(i+1)) / log(h_i/h_(i+1)) and EOC_tau likewise.
+Sec. 4.3), with EOC_h = log(e_i/e_(i+1)) / log(h_i/h_(i+1)) and EOC_tau likewise; e
+with div_S v from the 1-ring quadratic fits (div_error), e_vertex with the lumped
+projection (div_error_vertex, EOC_h_vertex), e0 and e0_vertex the same at t = 0.
 Perturbed sphere: E_N, E_T at fixed times through the first peak and sigma_S at fixed
 times, each against a reference run (the paper's Fig. 1 quantities).
 
@@ -123,6 +125,10 @@ def table(benchmark: str, runs: list[dict], reference: dict | None) -> list[dict
                "loop_s": run["wall_s"], "ms_per_step": 1e3 * run["wall_s"] / max(run["steps"], 1)}
         if benchmark == "killing":
             row["e"] = float(run["data"]["div_error"][-1])
+            # The lumped-projection e (div_error_vertex), and both at t = 0.
+            row["e_vertex"] = float(run["data"]["div_error_vertex"][-1])
+            row["e0"] = float(run["data"]["div_error"][0])
+            row["e0_vertex"] = float(run["data"]["div_error_vertex"][0])
             row["L_drift"] = float(abs(np.linalg.norm(
                 [run["data"][k][-1] for k in ("L_x", "L_y", "L_z")])
                 / np.linalg.norm([run["data"][k][0] for k in ("L_x", "L_y", "L_z")]) - 1))
@@ -131,8 +137,11 @@ def table(benchmark: str, runs: list[dict], reference: dict | None) -> list[dict
         rows.append(row)
     error_key = "e" if benchmark == "killing" else "err_E_N"
     valid = [r for r in rows if error_key in r]
-    for name, size in (("EOC_h", "h"), ("EOC_tau", "tau")):
-        eoc = orders([r[size] for r in valid], [r[error_key] for r in valid])
+    eocs = [("EOC_h", "h", error_key), ("EOC_tau", "tau", error_key)]
+    if benchmark == "killing":
+        eocs.append(("EOC_h_vertex", "h", "e_vertex"))
+    for name, size, key in eocs:
+        eoc = orders([r[size] for r in valid], [r[key] for r in valid])
         for row, value in zip(valid[1:], eoc):
             row[name] = value
     return rows

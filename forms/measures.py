@@ -23,8 +23,10 @@ from fluidsurf.forms.common import surface_divergence
 # vertex normal nu and the triangle normal, an O(h) term (even the exact Killing field,
 # whose P1 interpolant has div_h = 0, gets an O(h) error from it): div_error_extended.
 # A piecewise-constant div_h v against the smooth V H is itself capped at O(h) when V H
-# varies; the solver's headline e (div_error) therefore uses div_S v recovered at the
-# vertices like every other derivative of the scheme (solver/simulation.py).
+# varies; the solver's headline e (div_error) therefore uses div_S v at the vertices from
+# quadratic least-squares fits over each 1-ring (solver/gradient_fit.py, O(h^2)), and
+# div_error_vertex the lumped projection by which the scheme recovers its other
+# derivatives (O(h) on unstructured meshes; solver/simulation.py).
 
 
 def helfrich_energy(mean_curvature, H0, Be, dx):

@@ -38,6 +38,7 @@ COLUMN_LABELS = {
     "E_N": r"$E_N = \frac{1}{2}\int V^2\,dA$",
     "sigma_S": r"$\sigma_S = \int (H - H_S)^2\,dA$",
     "div_error": r"$e = \Vert\mathrm{div}_S\, v - V H\Vert_{L^2}$",
+    "div_error_vertex": r"$e$ with $\mathrm{div}_S\, v$ of the lumped projection",
     "div_error_cellwise": r"$e$ with the cellwise $\mathrm{div}_S\, v$",
     "div_error_extended": r"$e$, extended",
     "area": "area A",
@@ -230,7 +231,7 @@ def measure_figures(data: Mapping, title: str, checks: Mapping | None = None) ->
 
     energies.png  E_T, E_N, E_T + E_N against t; E_T against E_N; E_helfrich
     shape.png     sigma_S; A/A0 - 1 and Vol/Vol0 - 1; e = ||div_S v - V H|| (the paper's
-                  error measure)
+                  error measure; dashed, div_error_vertex where the run has it)
     extents_momentum_drift.png  extents; angular momentum; the mesh checks (normal drift,
                   minimum triangle quality) with the scene's [checks] thresholds
 
@@ -268,7 +269,10 @@ def measure_figures(data: Mapping, title: str, checks: Mapping | None = None) ->
     draw_lines(axes[0, 1], [line("area", "area / A0 - 1", _relative),
                             line("volume", "volume / V0 - 1", _relative)], TIME_LABEL,
                "relative change since t = 0", "area and enclosed volume")
-    draw_lines(axes[0, 2], [line("div_error", "e")], TIME_LABEL, column_label("div_error"),
+    draw_lines(axes[0, 2], [line("div_error", r"$e$ ($\mathrm{div}_S\, v$ of 1-ring fits)"),
+                            line("div_error_vertex", r"$e$, lumped projection",
+                                 style={"linestyle": "--"})],
+               TIME_LABEL, column_label("div_error"),
                r"inextensibility error $e$ (0 for the exact solution)")
     set_title(figure, f"{title}\nshape and constraints")
     figures["shape.png"] = figure

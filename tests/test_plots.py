@@ -23,7 +23,8 @@ def measures(n=201, t_end=10.0, decay=1.0):
     t = np.linspace(0, t_end, n)
     data = {"step": np.arange(n), "t": t, "E_T": 4.0 * np.exp(-0.05 * t),
             "E_N": 0.05 * np.exp(-decay * t) * (t > 0), "sigma_S": 30 * np.exp(-2 * decay * t),
-            "div_error": 1e-2 * (1 + 0.1 * np.sin(t)), "area": 12.5 * (1 + 1e-7 * t),
+            "div_error": 1e-2 * (1 + 0.1 * np.sin(t)),
+            "div_error_vertex": 3e-2 * (1 + 0.1 * np.sin(t)), "area": 12.5 * (1 + 1e-7 * t),
             "volume": 4.1 * (1 - 1e-3 * t), "normal_drift_deg": 2 + 0.1 * t,
             "min_quality": 0.6 - 0.01 * t, "E_helfrich": 12.6 + np.exp(-t)}
     for axis, value in zip("xyz", (2.1, 1.8, 2.1)):
@@ -103,6 +104,9 @@ def test_a_runs_figures_say_what_they_show():
     shape = figures_by_name["shape.png"]
     assert shape.axes[0].get_yscale() == "log"  # sigma_S
     assert "e = " in shape.axes[2].get_ylabel() and "div" in shape.axes[2].get_ylabel()
+    # The headline e and the lumped projection's, for comparison.
+    assert [text.get_text() for text in shape.axes[2].get_legend().get_texts()] == [
+        r"$e$ ($\mathrm{div}_S\, v$ of 1-ring fits)", r"$e$, lumped projection"]
     checks = figures_by_name["extents_momentum_drift.png"]
     legends = [" ".join(t.get_text() for t in axis.get_legend().get_texts())
                for axis in checks.axes[2:]]

@@ -38,6 +38,7 @@ from fluidsurf import geometry
 
 #: (a, b), a <= b: the packed upper triangle of the 5 x 5 normal matrix.
 UPPER = tuple((a, b) for a in range(5) for b in range(a, 5))
+_UPPER_A, _UPPER_B = (np.array(index) for index in zip(*UPPER))
 #: Fitted columns: the field's three components and the height of the surface.
 FITTED = 4
 #: Columns of the per-vertex sums: 15 packed matrix entries, then 5 x FITTED right-hand sides.
@@ -52,7 +53,7 @@ _SURE_DETERMINANT = geometry.QUADRIC_FIT_RCOND * 5.0**5
 
 class EdgePairs:
     """The directed edges (i, j) of a rank's owned cells, each weighted by the number of
-    those cells it lies in, and the sparse matrix that sums edge values onto i."""
+    those cells it lies in; `sum_onto_i` adds edge rows onto their i."""
 
     def __init__(self, cells: np.ndarray, n_vertices: int):
         cells = np.asarray(cells, dtype=np.int64)
@@ -61,8 +62,13 @@ class EdgePairs:
         keys, counts = np.unique(starts * n_vertices + ends, return_counts=True)
         self.i, self.j = np.divmod(keys, n_vertices)
         self.weight = counts.astype(np.float64)
-        self.sum_onto_i = scipy.sparse.csr_matrix(
+        self._sum = scipy.sparse.csr_matrix(
             (self.weight, (self.i, np.arange(len(keys)))), shape=(n_vertices, len(keys)))
+
+    def sum_onto_i(self, values: np.ndarray) -> np.ndarray:
+        """(n_vertices, columns): per i the sum over its edges (i, j) of weight * values
+        (rows in edge order)."""
+        return self._sum @ values
 
 
 def accumulate_fit_sums(x: np.ndarray, pairs: EdgePairs, frames: np.ndarray,
@@ -70,20 +76,44 @@ def accumulate_fit_sums(x: np.ndarray, pairs: EdgePairs, frames: np.ndarray,
     """out (n_vertices, FIT_COLUMNS) += the least-squares sums of the edges in `pairs`:
     upper(phi phi^T), then phi (f_j - f_i, height) per fitted column."""
     i, j = pairs.i, pairs.j
-    d = x[j] - x[i]
-    t1, t2 = frames[i, :3], frames[i, 3:]
-    u = np.einsum("ea,ea->e", d, t1)
-    w = np.einsum("ea,ea->e", d, t2)
-    data = np.empty((len(i), FITTED))
-    data[:, :3] = field[j] - field[i]
-    data[:, 3] = np.einsum("ea,ea->e", d, np.cross(t1, t2))
+    # Rows t1, t2, n of each vertex's frame; (u, w, height) of every edge in i's frame.
+    axes = np.stack([frames[:, :3], frames[:, 3:], np.cross(frames[:, :3], frames[:, 3:])],
+                    axis=1)
+    local = np.einsum("eab,eb->ea", axes[i], x[j] - x[i])
+    u, w = local[:, 0], local[:, 1]
     phi = np.stack([u * u, u * w, w * w, u, w], axis=1)
-    values = np.empty((len(i), FIT_COLUMNS))
-    for column, (a, b) in enumerate(UPPER):
-        np.multiply(phi[:, a], phi[:, b], out=values[:, column])
-    np.multiply(phi[:, :, None], data[:, None, :],
-                out=values[:, len(UPPER):].reshape(-1, 5, FITTED))
-    out += pairs.sum_onto_i @ values
+    data = np.empty((len(i), FITTED))
+    np.subtract(field[j], field[i], out=data[:, :3])
+    data[:, 3] = local[:, 2]
+    out[:, :len(UPPER)] += pairs.sum_onto_i(phi[:, _UPPER_A] * phi[:, _UPPER_B])
+    out[:, len(UPPER):] += pairs.sum_onto_i(
+        (phi[:, :, None] * data[:, None, :]).reshape(len(i), 5 * FITTED))
+
+
+def _cholesky_solve(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched Cholesky of symmetric 5 x 5 matrices (n, 5, 5) and the solution of
+    matrix c = rhs (n, 5, m), vectorised over n; also the determinants (0 where a pivot
+    is not positive, the solution then meaningless)."""
+    n, size = len(matrix), matrix.shape[1]
+    lower = np.zeros_like(matrix)
+    determinant = np.ones(n)
+    for k in range(size):
+        pivot = matrix[:, k, k] - np.einsum("nm,nm->n", lower[:, k, :k], lower[:, k, :k])
+        positive = pivot > 0.0
+        determinant *= np.where(positive, pivot, 0.0)
+        root = np.sqrt(np.where(positive, pivot, 1.0))
+        lower[:, k, k] = root
+        lower[:, k + 1:, k] = (matrix[:, k + 1:, k] - np.einsum(
+            "nim,nm->ni", lower[:, k + 1:, :k], lower[:, k, :k])) / root[:, None]
+    y = np.empty_like(rhs)
+    for k in range(size):
+        y[:, k] = (rhs[:, k] - np.einsum("nm,nmc->nc", lower[:, k, :k], y[:, :k])) \
+            / lower[:, k, k, None]
+    c = np.empty_like(rhs)
+    for k in reversed(range(size)):
+        c[:, k] = (y[:, k] - np.einsum("nm,nmc->nc", lower[:, k + 1:, k], c[:, k + 1:])) \
+            / lower[:, k, k, None]
+    return c, determinant
 
 
 def solve_fits(sums: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,16 +134,20 @@ def solve_fits(sums: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(candidates):
         scale = 1.0 / np.sqrt(diagonal[candidates])
         equilibrated = scale[:, :, None] * matrix[candidates] * scale[:, None, :]
-        determined = np.linalg.det(equilibrated) > _SURE_DETERMINANT
+        solution, determinant = _cholesky_solve(equilibrated,
+                                                scale[:, :, None] * rhs[candidates])
+        determined = determinant > _SURE_DETERMINANT
         doubtful = np.flatnonzero(~determined)
         if len(doubtful):
             eigenvalues = np.linalg.eigvalsh(equilibrated[doubtful])
             determined[doubtful] = (eigenvalues[:, 0]
                                     > geometry.QUADRIC_FIT_RCOND * eigenvalues[:, -1])
+            again = doubtful[determined[doubtful]]
+            if len(again):  # determined, but not by the screen: solved again with LAPACK
+                solution[again] = np.linalg.solve(equilibrated[again],
+                                                  scale[again, :, None] * rhs[candidates[again]])
         solved = candidates[determined]
-        scale = scale[determined]
-        coefficients[solved] = scale[:, :, None] * np.linalg.solve(
-            equilibrated[determined], scale[:, :, None] * rhs[solved])
+        coefficients[solved] = scale[determined, :, None] * solution[determined]
         fitted[:] = False
         fitted[solved] = True
     linear = np.flatnonzero(~fitted)
@@ -161,7 +195,7 @@ def accumulate_continued_gradients(x: np.ndarray, pairs: EdgePairs, frames: np.n
     values = np.empty((len(edges), CONTINUATION_COLUMNS))
     values[:, :9] = chart_gradients(coefficients[j], frames[j], u, w).reshape(-1, 9)
     values[:, 9] = 1.0
-    out += pairs.sum_onto_i[:, edges] @ values
+    np.add.at(out, i, values * pairs.weight[edges, None])
 
 
 def finish_continued_gradients(gradients: np.ndarray, fitted: np.ndarray,

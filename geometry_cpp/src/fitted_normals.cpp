@@ -34,9 +34,16 @@ static_assert(packed(0, 4) == 4 && packed(1, 1) == 5 && packed(4, 4) == 14, "pac
 /// Solves the symmetric system m c = r after the diagonal equilibration S = diag(m)^(-1/2).
 /// Returns false (c untouched) if a diagonal entry is not positive/finite or the
 /// equilibrated matrix has lambda_min <= kQuadricFitRcond * lambda_max.
+///
+/// A Cholesky factor L of the equilibrated matrix a (unit diagonal) bounds that ratio
+/// without its eigenvalues: 1 <= lambda_max <= trace(a) = N and, with
+/// t = trace(a^-1) = ||L^-1||_F^2, 1/t <= lambda_min <= N/t. Where the bounds decide the
+/// test (by a factor 2 to spare the rounding of both ways), the factor also solves; only
+/// a system within a factor 2N^2 of the threshold, or one the factorisation refuses, is
+/// decided and solved by the eigen-decomposition (counted in *eigen_count if given).
 template <int N>
 bool solve_equilibrated(const Eigen::Matrix<double, N, N>& m, const Eigen::Matrix<double, N, 1>& r,
-                        Eigen::Matrix<double, N, 1>& c) {
+                        Eigen::Matrix<double, N, 1>& c, Eigen::Index* eigen_count) {
   using Vec = Eigen::Matrix<double, N, 1>;
   using Mat = Eigen::Matrix<double, N, N>;
   Vec s;
@@ -46,6 +53,21 @@ bool solve_equilibrated(const Eigen::Matrix<double, N, N>& m, const Eigen::Matri
     s[k] = 1.0 / std::sqrt(d);
   }
   const Mat a = s.asDiagonal() * m * s.asDiagonal();
+  const Eigen::LLT<Mat> llt(a);
+  if (llt.info() == Eigen::Success) {
+    const Mat l_inverse = llt.matrixL().solve(Mat::Identity());
+    const double t = l_inverse.squaredNorm();  // trace(a^-1)
+    if (std::isfinite(t) && t > 0.0) {
+      if (N / t < 0.5 * kQuadricFitRcond) return false;  // lambda_min / lambda_max <= N / t
+      if (1.0 / (N * t) > 2.0 * kQuadricFitRcond) {        // ... >= 1 / (N t)
+        const Vec out = s.cwiseProduct(llt.solve(s.cwiseProduct(r)));
+        if (!out.allFinite()) return false;
+        c = out;
+        return true;
+      }
+    }
+  }
+  if (eigen_count != nullptr) ++*eigen_count;
   const Eigen::SelfAdjointEigenSolver<Mat> eig(a);
   if (eig.info() != Eigen::Success) return false;
   const Vec lambda = eig.eigenvalues();  // ascending
@@ -114,7 +136,8 @@ void accumulate_quadric_fit(const Eigen::Ref<const RowMatrixX3d>& x,
 }
 
 RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& provisional_normals,
-                                         const Eigen::Ref<const RowMatrixX20d>& moments) {
+                                         const Eigen::Ref<const RowMatrixX20d>& moments,
+                                         Eigen::Index* eigen_decompositions) {
   const Eigen::Index n_vertices = provisional_normals.rows();
   require_rows(moments.rows(), n_vertices, "moments", "(n_vertices, 20)");
   using Mat5 = Eigen::Matrix<double, 5, 5>;
@@ -122,6 +145,7 @@ RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& p
   using Mat2 = Eigen::Matrix2d;
   using Vec2 = Eigen::Vector2d;
   RowMatrixX3d out(n_vertices, 3);
+  if (eigen_decompositions != nullptr) *eigen_decompositions = 0;
   for (Eigen::Index i = 0; i < n_vertices; ++i) {
     require_normal(provisional_normals, i);
     Vec3 t1, t2, n;
@@ -134,14 +158,14 @@ RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& p
     }
     double slope_u = 0.0, slope_w = 0.0;
     Vec5 coef;
-    if (solve_equilibrated<5>(m, r, coef)) {
+    if (solve_equilibrated<5>(m, r, coef, eigen_decompositions)) {
       slope_u = coef[3];
       slope_w = coef[4];
     } else {
       const Mat2 m2 = m.bottomRightCorner<2, 2>();
       const Vec2 r2 = r.tail<2>();
       Vec2 c2;
-      if (solve_equilibrated<2>(m2, r2, c2)) {
+      if (solve_equilibrated<2>(m2, r2, c2, eigen_decompositions)) {
         slope_u = c2[0];
         slope_w = c2[1];
       }

@@ -9,6 +9,7 @@
 
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -333,6 +334,58 @@ TEST(FittedNormals, MomentLayoutAndPartitionIndependence) {
   for (int a = 0; a < 5; ++a)
     for (int b = a; b < 5; ++b) EXPECT_NEAR(full(0, col++), mm(a, b), 1e-16);
   for (int a = 0; a < 5; ++a) EXPECT_NEAR(full(0, 15 + a), rr[a], 1e-16);
+}
+
+TEST(FittedNormals, CholeskyDecidesAllButTheSystemsNearTheThreshold) {
+  // On a jittered icosphere every 1-ring system is decided and solved by its Cholesky
+  // factor; the results are those of the eigen-decomposition (the reference below).
+  const Mesh m = jittered_icosphere(4);
+  const RowMatrixX3d prov = vertex_normals(m.x, m.cells, NormalWeighting::angle);
+  RowMatrixX20d moments = RowMatrixX20d::Zero(m.x.rows(), 20);
+  accumulate_quadric_fit(m.x, m.cells, prov, moments);
+  Eigen::Index eigen = -1;
+  const RowMatrixX3d fitted = fitted_normals_from_moments(prov, moments, &eigen);
+  EXPECT_EQ(eigen, 0);
+  double err = 0.0;
+  for (Eigen::Index i = 0; i < m.x.rows(); ++i) {
+    Eigen::Vector3d t1, t2, n;
+    quadric_fit_frame(prov.row(i).transpose(), t1, t2, n);
+    Eigen::Matrix<double, 5, 5> mm;
+    Eigen::Matrix<double, 5, 1> rr;
+    int col = 0;
+    for (int a = 0; a < 5; ++a)
+      for (int b = a; b < 5; ++b) mm(a, b) = mm(b, a) = moments(i, col++);
+    for (int a = 0; a < 5; ++a) rr[a] = moments(i, 15 + a);
+    const Eigen::Matrix<double, 5, 1> s = mm.diagonal().cwiseSqrt().cwiseInverse();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> eig(
+        s.asDiagonal() * mm * s.asDiagonal());
+    ASSERT_GT(eig.eigenvalues()[0], kQuadricFitRcond * eig.eigenvalues()[4]);
+    const Eigen::Matrix<double, 5, 1> c =
+        s.cwiseProduct(eig.eigenvectors() * ((eig.eigenvectors().transpose() * s.cwiseProduct(rr))
+                                                 .cwiseQuotient(eig.eigenvalues())));
+    err = std::max(err, (fitted.row(i).transpose() - (n - c[3] * t1 - c[4] * t2).normalized())
+                            .norm());
+  }
+  EXPECT_LT(err, 1e-13);
+  // Equilibrated systems diag(1, 1, 1, [[1, g], [g, 1]]) with lambda_min / lambda_max =
+  // (1 - g) / (1 + g) = 2 and 0.5 kQuadricFitRcond: too close to the threshold for the
+  // Cholesky bounds, so the eigen-decomposition decides (5 x 5 and the 2 x 2 fallback:
+  // three systems), the first fit accepted, the second falling back to the plane fit,
+  // which is rank-deficient too.
+  RowMatrixX20d near = RowMatrixX20d::Zero(2, 20);
+  RowMatrixX3d up(2, 3);
+  up << 0, 0, 1, 0, 0, 1;
+  for (int i = 0; i < 2; ++i) {
+    const double ratio = (i == 0 ? 2.0 : 0.5) * kQuadricFitRcond;
+    for (int a = 0; a < 5; ++a) near(i, a * 5 - a * (a - 1) / 2) = 1.0;  // the diagonal
+    near(i, 13) = (1.0 - ratio) / (1.0 + ratio);                         // entry (3, 4)
+    near(i, 18) = 1.0;                                                   // r[3]
+  }
+  Eigen::Index near_eigen = -1;
+  const RowMatrixX3d decided = fitted_normals_from_moments(up, near, &near_eigen);
+  EXPECT_EQ(near_eigen, 3);
+  EXPECT_GT((decided.row(0) - up.row(0)).norm(), 0.1);  // accepted: a slope
+  EXPECT_LT((decided.row(1) - up.row(1)).norm(), 1e-15);  // refused twice: the frame normal
 }
 
 TEST(FittedNormals, ArgumentChecks) {

@@ -321,8 +321,8 @@ constexpr double kQuadricFitRcond = 1e-8;
 /// quadric_fit_frame(provisional_normals_i) and the summed moments (M, r) of
 /// accumulate_quadric_fit,
 ///   1. equilibrate S = diag(M)^(-1/2), solve (S M S) y = S r for c = S y = [a,b,c,d,e]
-///      (symmetric eigen-decomposition), unless rank-deficient (valence < 5 or a
-///      degenerate 1-ring; threshold kQuadricFitRcond);
+///      (Cholesky; the symmetric eigen-decomposition near the threshold), unless
+///      rank-deficient (valence < 5 or a degenerate 1-ring; threshold kQuadricFitRcond);
 ///   2. otherwise fall back to the plane fit h = d u + e w from the same moments (the
 ///      lower-right 2x2 block of M and r[3..4]), equilibrated likewise;
 ///   3. if that is rank-deficient too (e.g. a vertex in no cell: zero moments), d = e = 0.
@@ -336,10 +336,13 @@ constexpr double kQuadricFitRcond = 1e-8;
 /// @param[in] provisional_normals  shape (n_vertices, 3), non-zero finite rows; the same
 ///            array that was passed to accumulate_quadric_fit.
 /// @param[in] moments  summed moments, shape (n_vertices, 20).
+/// @param[out] eigen_decompositions  if not null: how many systems (5 x 5 and 2 x 2) were
+///             decided by the eigen-decomposition, not by the Cholesky bounds.
 /// @return unit normals, shape (n_vertices, 3).
 /// @throws std::invalid_argument for a size mismatch or a zero / non-finite row.
 RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& provisional_normals,
-                                         const Eigen::Ref<const RowMatrixX20d>& moments);
+                                         const Eigen::Ref<const RowMatrixX20d>& moments,
+                                         Eigen::Index* eigen_decompositions = nullptr);
 
 // ---------------------------------------------------------------------------------------
 // Serial conveniences (accumulate over all cells, then finish)

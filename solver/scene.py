@@ -134,9 +134,8 @@ class Numerics:
         rigid_mode_projection: remove, every step, the rigid-motion part (net force and
             torque) of the normal force of the energies and multipliers, which the
             discrete curvature gives a spurious one (docs/momentum.md): a surface at rest
-            then stays at rest. Off in both presets: with it, the volume-multiplier
-            ellipsoid of tests/test_volume_constraint.py does not reach the stationary
-            state that test asserts by t = 40.
+            then stays at rest. On in the converged preset; off in the paper preset,
+            whose scheme has no such step.
         quadrature_degree: of every integral.
     """
 
@@ -166,7 +165,7 @@ PRESETS = {
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",
                       mesh_motion="normal", mesh_relaxation_rate=200.0,
-                      rigid_mode_projection=False, quadrature_degree=4),
+                      rigid_mode_projection=True, quadrature_degree=4),
 }
 
 
@@ -337,6 +336,8 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
                                          "0 < max_normal_drift_deg <= 180"),
     ("checks", "max_area_error"): (lambda v: v > 0, "max_area_error > 0"),
     ("checks", "max_volume_error"): (lambda v: v > 0, "max_volume_error > 0"),
+    ("checks", "max_curvature_mismatch"): (lambda v: v >= 0,
+                                           "max_curvature_mismatch >= 0 (0: off)"),
     ("checks", "warn_fraction"): (lambda v: 0 < v <= 1, "0 < warn_fraction <= 1"),
 }
 

@@ -16,25 +16,27 @@ from fluidsurf.solver.run import run_scene
 from fluidsurf.solver.scene import load_scene
 
 FULL = ["viscous", "normal penalty", "inertia", "inextensibility", "bending", "area correction"]
+#: The converged preset's last term wherever V is solved for.
+PROJECTION = ["rigid-mode projection"]
 
 #: demo scene -> (active fields, active terms) under the converged preset.
 DEMO_SCENES = {
-    "perturbed_sphere.toml": (["V", "v", "p", "H"], FULL),
-    "killing.toml": (["V", "v", "p", "H"], FULL),
-    "linear_modes.toml": (["V", "v", "p", "H"], FULL),
+    "perturbed_sphere.toml": (["V", "v", "p", "H"], FULL + PROJECTION),
+    "killing.toml": (["V", "v", "p", "H"], FULL + PROJECTION),
+    "linear_modes.toml": (["V", "v", "p", "H"], FULL + PROJECTION),
     "fixed_sphere_stokes.toml": (["v", "p"], ["viscous", "normal penalty", "incompressibility"]),
-    "no_flow.toml": (["V", "H"], ["bending", "area penalty"]),
+    "no_flow.toml": (["V", "H"], ["bending", "area penalty"] + PROJECTION),
     "no_bending.toml": (["V", "v", "p"], ["viscous", "normal penalty", "inertia",
-                                          "inextensibility", "area correction"]),
+                                          "inextensibility", "area correction"] + PROJECTION),
     "spontaneous_curvature.toml": (["V", "v", "p", "H"], FULL[:5] + ["spontaneous curvature",
-                                                                     "area correction"]),
-    "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia",
-                                      "incompressibility"]),
-    "torus_evolving.toml": (["V", "v", "p", "H"], FULL + ["ALE"]),
-    "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"]),
-    "large_deformation.toml": (["V", "v", "p", "H"], FULL + ["ALE"]),
-    "oblate_vesicle.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier", "ALE"]),
-    "fused_spheres.toml": (["V", "v", "p", "H"], FULL + ["ALE"]),
+                                                                     "area correction"]
+                                   + PROJECTION),
+    "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia", "incompressibility"]),
+    "torus_evolving.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
+    "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"] + PROJECTION),
+    "large_deformation.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
+    "oblate_vesicle.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier", "ALE"] + PROJECTION),
+    "fused_spheres.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
 }
 
 
@@ -53,6 +55,8 @@ def demo_overrides(name: str, tmp_path) -> list[str]:
         write_fused_spheres(mesh, h=h)
         overrides.append(f'surface.path="{mesh}"')
     return overrides
+
+
 UNKNOWNS_PER_VERTEX = {"V": 1, "v": 3, "p": 1, "H": 1}
 
 

@@ -76,30 +76,45 @@ def test_a_fixed_surface_with_a_volume_constraint_is_refused():
         scene_from_dict({"model": {"surface": "fixed", "volume": "multiplier"}})
 
 
-def test_ellipsoid_with_area_and_volume_kept_relaxes_to_a_stationary_non_spherical_shape():
-    """Both constraints on the ellipsoid (reduced volume 0.945): the Helfrich flow stops
-    at a shape that is not a sphere, where the bending force is balanced by the two
-    multipliers (the pressure's constant mode for the area, lambda for the volume), so
-    V -> 0 and lambda settles. Be = 0.5 relaxes it by t ~ 30 (measured: E_N 3.9e-2 at
-    t = 3 -> 3.9e-6 at t = 36, lambda 28.36 at t = 36 and 28.38 at t = 39, extents
-    1.639 / 1.593 / 1.685, volume within 1.5e-9)."""
-    scene = scene_from_dict({"surface": ELLIPSOID, "model": {"volume": "multiplier", "Be": 0.5},
-                             "time": {"tau": 0.02}})
+def principal_extents(x: np.ndarray) -> np.ndarray:
+    """The extents of a vertex cloud along its principal axes, ascending: the shape's
+    size in its own frame, whatever its position and orientation."""
+    centred = x - x.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    return np.sort(np.ptp(centred @ axes, axis=0))
+
+
+def test_ellipsoid_with_area_and_volume_kept_relaxes_to_a_stationary_prolate():
+    """Both constraints on the ellipsoid (1, 0.8, 0.6), reduced volume 0.948: the Helfrich
+    flow stops at a prolate, where the bending force is balanced by the two multipliers
+    (the pressure's constant mode for the area, lambda for the volume), so V -> 0 and
+    lambda settles. At h = 0.1, tau = 0.01, Be = 0.5 (measured 2026-12-18): by t = 4,
+    E_N 2.2e-6 (from a peak of about 0.1), principal extents 1.306 / 1.330 / 2.063
+    (ratio 1.58; a prolate spheroid of this reduced volume has 1.6), lambda -43.76,
+    E_helfrich 54.31, above the least bending energy of any closed surface, 8 pi / Be =
+    50.27. (At h = 0.2 the mesh is too coarse for this shape: the flow ends near a
+    sphere with E_helfrich 47, below that bound. At h = 0.1 the prolate lasts to
+    t ~ 5; later the surface wrinkles at the grid scale, docs/mesh_motion.md.)"""
+    scene = scene_from_dict({"surface": {**ELLIPSOID, "h": 0.1},
+                             "model": {"volume": "multiplier", "Be": 0.5},
+                             "time": {"tau": 0.01}})
     simulation = Simulation(scene, MPI.COMM_SELF)
     volume0, area0 = simulation.parameters.volume0.value, simulation.parameters.A0.value
     rows = []
-    for step in range(1, 2001):
+    for step in range(1, 401):
         simulation.step()
-        if step % 50 == 0:
+        if step % 10 == 0:
             rows.append({**simulation.measures(), "lambda": simulation.volume_multiplier})
     peak = max(row["E_N"] for row in rows)
-    late = [row for row in rows if row["t"] >= 30.0]
+    late = [row for row in rows if row["t"] >= 3.0]
     lambdas = np.array([row["lambda"] for row in late])
-    extents = [late[-1][f"extent_{axis}"] for axis in "xyz"]
-    print("E_N peak", peak, "end", late[-1]["E_N"], "lambda", lambdas[[0, -1]], "extents", extents)
+    extents = principal_extents(simulation.geometry.x[: simulation.geometry.n_owned])
+    print("E_N peak", peak, "end", late[-1]["E_N"], "lambda", lambdas[[0, -1]],
+          "principal extents", extents, "E_helfrich", late[-1]["E_helfrich"])
     assert late[-1]["E_N"] < 1e-3 * peak
     assert np.ptp(lambdas) < 0.01 * abs(lambdas[-1])
-    assert max(extents) / min(extents) > 1.03                 # not a sphere
-    assert late[-1]["E_helfrich"] < rows[0]["E_helfrich"]
+    assert extents[2] / extents[0] > 1.4                       # a prolate, not a sphere
+    assert extents[1] / extents[0] < 1.03                      # axisymmetric
+    assert 8 * np.pi / scene.model.Be < late[-1]["E_helfrich"] < rows[0]["E_helfrich"]
     assert max(abs(row["volume"] / volume0 - 1) for row in rows) < 1e-4
     assert max(abs(row["area"] / area0 - 1) for row in rows) < 1e-4

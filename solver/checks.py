@@ -44,6 +44,13 @@ class Checks:
             pressure on an evolving surface, or the area penalty).
         max_volume_error: the largest |Vol - Vol0| / Vol0 allowed with [model] volume =
             "multiplier" or "penalty".
+        max_curvature_mismatch: the largest ||Lap_S X - H nu|| / ||H|| allowed
+            (`curvature_mismatch`, measures.csv): the triangulation's own curvature
+            vector against the scheme's recovered curvature. Their parting is a
+            roughness of the positions at the grid scale that the recovered curvature,
+            and so the bending energy, does not see; once it is O(1) the bending energy
+            no longer describes the surface (it falls below the least energy of any
+            closed surface of the genus). 0 turns it off.
         warn_fraction: one warning per check once a value passes warn_fraction x a
             maximum, or a minimum / warn_fraction (1: no warnings).
         self_intersection: at every output step (`check_measures`), fail if two
@@ -90,6 +97,18 @@ class Checks:
     perturbed_sphere h = 0.2, t = 40             drift > 20 at t = 14.5    q < 0.3 at 15.7,
                                                                            KSP fails at 22.1
 
+    The curvature mismatch ||Lap_S X - H nu|| / ||H|| (measured 2026-12-18, the same
+    way, converged preset with the rigid-mode projection; docs/mesh_motion.md, "Grid-scale
+    wrinkling"): 0.04-0.09 on gmsh's meshes at t = 0, the cotangent curvature's own
+    error; healthy runs: killing h = 0.1 0.073 at t = 10, perturbed_sphere h = 0.1 0.34 at
+    t = 10 (slowly growing), torus_evolving h = 0.05 0.21 at t = 4. Wrinkling runs, whose
+    shapes are lost (the bending energy falls below the least of their genus): the
+    volume-multiplier ellipsoid at h = 0.1 passes 0.6 at t = 6 and 1.3 at t = 8 (its
+    prolate gone by t = 10), torus_evolving at h = 0.1 0.7 at t = 4.7 and 1.8 at t = 5.5,
+    the oblate vesicle 0.52 at t = 8.2 and 0.87 at t = 9.4; the paper preset's breakdown
+    passes 0.7 at t = 0.37, before its drift. max_curvature_mismatch = 1 stops them where
+    the energy no longer describes the surface, and warns at 0.7.
+
     So min_quality = 0.1 (below the 0.3 a good run keeps; the healthy runs stay above
     0.41, the torus at t = 1 at 0.22: q = 0.1 is a sliver with a 5 degree angle)
     stops the large step, and max_normal_drift_deg = 20 (healthy: below 9 at h <= 0.15,
@@ -106,8 +125,23 @@ class Checks:
     max_normal_drift_deg: float = 20.0
     max_area_error: float = 0.1
     max_volume_error: float = 0.1
+    max_curvature_mismatch: float = 1.0
     warn_fraction: float = 0.7
     self_intersection: bool = True
+
+
+def curvature_mismatch(simulation) -> float:
+    """||Lap_S X - H nu|| / ||H|| (mass-lumped L2, global): how far the triangulation's own
+    curvature vector (VertexGeometry.position_curvature_vector) has parted from the
+    scheme's recovered H and normal. A few per cent on a smooth gmsh mesh; it grows
+    without bound when the positions wrinkle at the grid scale, which the recovered
+    curvature, and so the bending energy, does not see."""
+    vertex_geometry = simulation.geometry
+    n = vertex_geometry.n_local
+    H = simulation.mean_curvature.x.array[:n]
+    difference = vertex_geometry.position_curvature_vector() - H[:, None] * simulation.normals
+    scale = vertex_geometry.l2_norm(H)
+    return vertex_geometry.l2_norm(difference) / scale if scale > 0 else 0.0
 
 
 def _failure(message: str):
@@ -185,7 +219,8 @@ class SurfaceChecker:
         return {"min_quality": float(-largest[0]), "normal_drift_deg": float(largest[1]),
                 "area_error": abs(sums[0] - area0) / area0,
                 "volume_error": abs(sums[1] - volume0) / abs(volume0),
-                "inverted": int(sums[2])}
+                "inverted": int(sums[2]),
+                "curvature_mismatch": curvature_mismatch(simulation)}
 
     # -- the decision ----------------------------------------------------------------
 
@@ -216,6 +251,10 @@ class SurfaceChecker:
         if self.area_held:
             self._maximum("max_area_error", "relative area error |A - A0|/A0",
                           values["area_error"], checks.max_area_error, fraction)
+        if checks.max_curvature_mismatch > 0:
+            self._maximum("max_curvature_mismatch", "curvature mismatch ||Lap_S X - H nu|| / "
+                          "||H|| (grid-scale roughness)", values["curvature_mismatch"],
+                          checks.max_curvature_mismatch, fraction)
         if self.volume_held:
             self._maximum("max_volume_error", "relative volume error |Vol - Vol0|/Vol0",
                           values["volume_error"], checks.max_volume_error, fraction)

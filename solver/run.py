@@ -27,7 +27,7 @@ import time
 
 from mpi4py import MPI
 
-from fluidsurf.solver.checks import SurfaceChecker
+from fluidsurf.solver.checks import SurfaceChecker, curvature_mismatch
 from fluidsurf.solver.errors import RunInterrupted
 from fluidsurf.solver.restart import check_state_scene, read_state
 from fluidsurf.solver.run_output import RunOutput, check_output_folder
@@ -137,6 +137,7 @@ def _run(scene, out_dir, comm, progress, command, on_output, overwrite, state, s
         run ends here, which always gets a frame)."""
         written = time.perf_counter()
         row = simulation.measures()
+        row["curvature_mismatch"] = curvature_mismatch(simulation)
         checker.check_measures(row)  # before anything of this state is written
         row["wall_s"] = time.perf_counter() - start
         output.write_measures(row)

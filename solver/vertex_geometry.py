@@ -201,6 +201,33 @@ class VertexGeometry:
         cosine = np.clip(np.sum(self.vertex_normals("angle") * normals, axis=1), -1.0, 1.0)
         return self.max_norm(np.degrees(np.arccos(cosine)))
 
+    def position_curvature_vector(self) -> np.ndarray:
+        """The mean-curvature vector of the triangulation itself, H nu = Lap_S X, at the
+        vertices, (n_local, 3): the P1 Laplace-Beltrami of the positions, mass-lumped,
+        (H nu, psi) = -(grad_S X, grad_S psi) (cotangent weights).
+
+        The scheme's curvature is recovered from the gradient of a normal field averaged
+        over each vertex's triangles, which does not see a roughness of the positions at
+        the grid scale; this one does (it grows with the roughness like its second
+        difference), so the two parting measures how rough the surface has become.
+        Pointwise it is only O(1) accurate on an irregular mesh (a few per cent in L2 on
+        gmsh's meshes).
+        """
+        x, cells = self.x, self.owned_cells
+
+        def accumulate(out):
+            corners = [x[cells[:, k]] for k in range(3)]
+            opposite = [corners[2] - corners[1], corners[0] - corners[2],
+                        corners[1] - corners[0]]
+            twice_area = np.linalg.norm(np.cross(opposite[2], -opposite[1]), axis=1)
+            # the P1 stiffness on a triangle: (grad phi_i . grad phi_j) |T| = e_i . e_j / (4 |T|)
+            for i in range(3):
+                row = sum((np.einsum("ij,ij->i", opposite[i], opposite[j])
+                           / (2.0 * twice_area))[:, None] * corners[j] for j in range(3))
+                np.add.at(out, cells[:, i], -row)
+
+        return self._vertex_sum(self._sum_vector, accumulate) / self.mass[:, None]
+
     def fitted_normals(self, passes: int = 2) -> np.ndarray:
         """Vertex normals from a quadric fit over each vertex's 1-ring, O(h^2) accurate.
 

@@ -62,13 +62,17 @@ def assert_failed_and_kept_the_last_good_state(result, provenance, rows, out, ke
 
 def test_the_paper_presets_breakdown_fails_with_the_last_good_state_kept(tmp_path):
     """Measured: drift 14.2 deg at t = 0.466, 22.6 at t = 0.485 (step 99); unchecked, the
-    run goes on to "done" at t = 4 with the area 38 times A0 and q = 6e-4."""
+    run goes on to "done" at t = 4 with the area 38 times A0 and q = 6e-4. The curvature
+    mismatch warns first (0.7 at t = 0.3675): the surface roughens before the normal
+    drifts."""
     result, provenance, rows, out = run(tmp_path, PERTURBED, "surface.h=0.1",
                                         'numerics.preset="paper"', "time.t_end=3")
     message = assert_failed_and_kept_the_last_good_state(result, provenance, rows, out,
                                                          "max_normal_drift_deg")
     assert "normal drift" in message and 0.3 < failure_time(message) < 1.0
-    assert provenance["check_warnings"] and "normal drift" in provenance["check_warnings"][0]
+    warnings = provenance["check_warnings"]
+    assert [w.split("): ")[1].split(" ")[:2] for w in warnings] == [
+        ["curvature", "mismatch"], ["normal", "drift"]]
 
 
 #: The paper's mesh motion, whose triangles a large step collapses.
@@ -119,6 +123,7 @@ def test_a_healthy_run_is_done_and_records_the_minimum_quality(tmp_path):
 @pytest.mark.parametrize("key, value", [
     ("min_quality", 1.0), ("min_quality", -0.1), ("max_normal_drift_deg", 0.0),
     ("max_normal_drift_deg", 181.0), ("max_area_error", 0.0), ("max_volume_error", -1.0),
+    ("max_curvature_mismatch", -1.0),
     ("warn_fraction", 0.0), ("warn_fraction", 1.5)])
 def test_out_of_range_thresholds_are_refused(key, value):
     with pytest.raises(InputError, match=re.escape(f"[checks] {key} = {value!r} is out of range")):
@@ -187,6 +192,7 @@ def test_a_warning_is_printed_once_per_check(sphere, capsys):
 @pytest.mark.parametrize("change, words", [
     (dict(min_quality=0.99), "minimum triangle quality"),
     (dict(max_normal_drift_deg=1e-6), "normal drift"),
+    (dict(max_curvature_mismatch=1e-3), "curvature mismatch"),
 ])
 def test_each_threshold_names_itself(sphere, change, words):
     checker = SurfaceChecker(dataclasses.replace(Checks(), **change), sphere)
@@ -299,3 +305,54 @@ def test_two_ranks_fail_on_the_same_self_intersection(tmp_path):
                            result.stdout))
     assert sorted(said) == ["0", "1"], result.stdout
     assert said["0"] == said["1"] and "the surface intersects itself" in said["0"], said
+
+
+# -- grid-scale roughness ------------------------------------------------------------------
+
+def test_the_position_curvature_of_a_sphere_is_its_mean_curvature():
+    """Lap_S X = H nu with H = -2 / R: on gmsh spheres of radius 2 the lumped cotangent
+    curvature vector averages to -1 along the normal to within 1 %, and it parts from the
+    recovered H nu by a few per cent only (measured 0.075 / 0.047 / 0.040 at h = 0.2 /
+    0.1 / 0.05 on the unit sphere: pointwise it is O(1), not O(h), on an irregular mesh)."""
+    for h in (0.4, 0.2):
+        simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": h,
+                                                             "radius": 2.0}}), MPI.COMM_SELF)
+        vertex_geometry = simulation.geometry
+        along = np.einsum("ij,ij->i", vertex_geometry.position_curvature_vector(),
+                          simulation.normals)
+        mean = vertex_geometry.integrate(along) / vertex_geometry.integrate(np.ones(len(along)))
+        assert mean == pytest.approx(-1.0, rel=1e-2)
+        assert checks.curvature_mismatch(simulation) < 0.1
+
+
+def test_grid_scale_roughness_is_seen_by_the_mismatch_and_not_by_the_recovered_curvature(
+        sphere):
+    """Every vertex pushed along its normal by +-0.02 h (a random sign): the surface is
+    rough at the grid scale. The bending energy of the curvature the scheme recovers from
+    its normal field does not rise with the roughness, it falls (measured, h = 0.3:
+    int H^2 47.93 -> 47.89 at 0.02 h, 44.68 at 0.2 h): nothing in the scheme resists
+    it. The mismatch grows (0.083 -> 0.159 -> 1.36) and fails a run at the default
+    threshold once the roughness is a fraction of h."""
+    rng = np.random.default_rng(5)
+    vertex_geometry = sphere.geometry
+    smooth = checks.curvature_mismatch(sphere)
+    energy = vertex_geometry.integrate(sphere.mean_curvature.x.array[: vertex_geometry.n_local]**2)
+    x0 = vertex_geometry.x.copy()
+    signs = rng.choice([-1.0, 1.0], size=len(x0))
+    for amplitude, failing in ((0.02, False), (0.2, True)):
+        vertex_geometry.set_coordinates(x0 + amplitude * 0.3 * signs[:, None] * sphere.normals)
+        vertex_geometry.refresh()
+        curvature = vertex_geometry.curvature(sphere.normals)
+        rough_energy = vertex_geometry.integrate(curvature.mean**2)
+        mismatch = checks.curvature_mismatch(sphere)
+        print("amplitude", amplitude, "mismatch", smooth, "->", mismatch, "int H^2", energy,
+              "->", rough_energy)
+        assert rough_energy < energy
+        assert mismatch > 10 * smooth if failing else mismatch > 1.5 * smooth
+        checker = SurfaceChecker(Checks(max_normal_drift_deg=180), sphere)
+        if failing:
+            with pytest.raises(SimulationFailure, match=r"curvature mismatch .* \[checks\] "
+                                                        r"max_curvature_mismatch = 1"):
+                checker.check()
+        else:
+            assert checker.check()["curvature_mismatch"] == pytest.approx(mismatch)

@@ -77,7 +77,9 @@ def run_level(benchmark: str, h: float, tau: float, t_end: float, preset: str, s
     overrides = [f"surface.h={h}", f"time.tau={tau}", f"time.t_end={t_end}",
                  f'numerics.preset="{preset}"', f'solver.method="{solver}"',
                  "output.every=1", "output.plots=false", "output.checkpoint=false",
-                 "output.pvd_every=100000000"]
+                 "output.pvd_every=100000000",
+                 # A row every step: more rows than the default max_frames on fine levels.
+                 f"output.max_frames={max(2000, round(t_end / tau) + 2)}"]
     scene = load_scene(str(SCENES[benchmark]), overrides)
     rows = run_scene(scene, str(out), MPI.COMM_WORLD, progress=False, command=sys.argv,
                      overwrite=overwrite)

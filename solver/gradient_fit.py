@@ -38,11 +38,13 @@ from fluidsurf import geometry
 
 #: (a, b), a <= b: the packed upper triangle of the 5 x 5 normal matrix.
 UPPER = tuple((a, b) for a in range(5) for b in range(a, 5))
-_UPPER_A, _UPPER_B = (np.array(index) for index in zip(*UPPER))
 #: Fitted columns: the field's three components and the height of the surface.
 FITTED = 4
-#: Columns of the per-vertex sums: 15 packed matrix entries, then 5 x FITTED right-hand sides.
-FIT_COLUMNS = len(UPPER) + 5 * FITTED
+#: Columns of geometry.accumulate_quadric_fit's moments: 15 packed matrix entries, then
+#: the height's 5 right-hand sides (the same frames, phi and edges as here).
+MOMENT_COLUMNS = geometry.QUADRIC_MOMENT_COLUMNS
+#: Columns of the field's right-hand sides: 5 x 3, row-major (phi index, component).
+FIELD_COLUMNS = 15
 #: Columns of the neighbours' continued gradients: 9 (row-major 3 x 3), then the weight.
 CONTINUATION_COLUMNS = 10
 #: det of the equilibrated matrix (trace 5) above this guarantees lambda_min >
@@ -71,92 +73,95 @@ class EdgePairs:
         return self._sum @ values
 
 
-def accumulate_fit_sums(x: np.ndarray, pairs: EdgePairs, frames: np.ndarray,
-                        field: np.ndarray, out: np.ndarray) -> None:
-    """out (n_vertices, FIT_COLUMNS) += the least-squares sums of the edges in `pairs`:
-    upper(phi phi^T), then phi (f_j - f_i, height) per fitted column."""
+def accumulate_field_sums(x: np.ndarray, pairs: EdgePairs, frames: np.ndarray,
+                          field: np.ndarray, out: np.ndarray) -> None:
+    """out (n_vertices, FIELD_COLUMNS) += the field's least-squares right-hand sides
+    phi (f_j - f_i) of the edges in `pairs`. The normal matrix and the height's
+    right-hand sides are geometry.accumulate_quadric_fit's moments over the same cells."""
     i, j = pairs.i, pairs.j
-    # Rows t1, t2, n of each vertex's frame; (u, w, height) of every edge in i's frame.
-    axes = np.stack([frames[:, :3], frames[:, 3:], np.cross(frames[:, :3], frames[:, 3:])],
-                    axis=1)
-    local = np.einsum("eab,eb->ea", axes[i], x[j] - x[i])
-    u, w = local[:, 0], local[:, 1]
+    d = x[j] - x[i]
+    u = np.einsum("ea,ea->e", d, frames[i, :3])
+    w = np.einsum("ea,ea->e", d, frames[i, 3:])
     phi = np.stack([u * u, u * w, w * w, u, w], axis=1)
-    data = np.empty((len(i), FITTED))
-    np.subtract(field[j], field[i], out=data[:, :3])
-    data[:, 3] = local[:, 2]
-    out[:, :len(UPPER)] += pairs.sum_onto_i(phi[:, _UPPER_A] * phi[:, _UPPER_B])
-    out[:, len(UPPER):] += pairs.sum_onto_i(
-        (phi[:, :, None] * data[:, None, :]).reshape(len(i), 5 * FITTED))
+    out += pairs.sum_onto_i(np.einsum("ea,ek->eak", phi, field[j] - field[i])
+                            .reshape(len(i), FIELD_COLUMNS))
 
 
 def _cholesky_solve(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched Cholesky of symmetric 5 x 5 matrices (n, 5, 5) and the solution of
-    matrix c = rhs (n, 5, m), vectorised over n; also the determinants (0 where a pivot
-    is not positive, the solution then meaningless)."""
-    n, size = len(matrix), matrix.shape[1]
-    lower = np.zeros_like(matrix)
-    determinant = np.ones(n)
+    """Batched Cholesky solve of symmetric 5 x 5 systems, vectorised over the batch:
+    matrix (5, 5, n) and rhs (5, m, n), entries in the leading axes so that every
+    operation runs over contiguous rows of n. Returns the solution (5, m, n) and the
+    determinants (n,), 0 where a pivot is not positive (the solution then meaningless)."""
+    size = matrix.shape[0]
+    lower = [[None] * size for _ in range(size)]
+    determinant = np.ones(matrix.shape[-1])
     for k in range(size):
-        pivot = matrix[:, k, k] - np.einsum("nm,nm->n", lower[:, k, :k], lower[:, k, :k])
+        pivot = matrix[k, k] - sum(lower[k][m] ** 2 for m in range(k))
         positive = pivot > 0.0
         determinant *= np.where(positive, pivot, 0.0)
         root = np.sqrt(np.where(positive, pivot, 1.0))
-        lower[:, k, k] = root
-        lower[:, k + 1:, k] = (matrix[:, k + 1:, k] - np.einsum(
-            "nim,nm->ni", lower[:, k + 1:, :k], lower[:, k, :k])) / root[:, None]
-    y = np.empty_like(rhs)
+        lower[k][k] = root
+        for r in range(k + 1, size):
+            lower[r][k] = (matrix[r, k] - sum(lower[r][m] * lower[k][m] for m in range(k))) / root
+    y = [None] * size
     for k in range(size):
-        y[:, k] = (rhs[:, k] - np.einsum("nm,nmc->nc", lower[:, k, :k], y[:, :k])) \
-            / lower[:, k, k, None]
-    c = np.empty_like(rhs)
+        y[k] = (rhs[k] - sum(lower[k][m] * y[m] for m in range(k))) / lower[k][k]
+    c = [None] * size
     for k in reversed(range(size)):
-        c[:, k] = (y[:, k] - np.einsum("nm,nmc->nc", lower[:, k + 1:, k], c[:, k + 1:])) \
-            / lower[:, k, k, None]
-    return c, determinant
+        c[k] = (y[k] - sum(lower[m][k] * c[m] for m in range(k + 1, size))) / lower[k][k]
+    return np.stack(c), determinant
 
 
-def solve_fits(sums: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per vertex the coefficients c (n, 5, FITTED) of the quadratic fits, and whether
+def _matrices(sums: np.ndarray) -> np.ndarray:
+    """(n, 5, 5) normal matrices from their packed columns."""
+    matrix = np.empty((len(sums), 5, 5))
+    for column, (a, b) in enumerate(UPPER):
+        matrix[:, a, b] = matrix[:, b, a] = sums[:, column]
+    return matrix
+
+
+def solve_fits(moments: np.ndarray, field_sums: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """From the quadric fit's moments (n, MOMENT_COLUMNS) and the field's right-hand
+    sides (n, FIELD_COLUMNS), per vertex the coefficients c (n, 5, FITTED) of the
+    quadratic fits (columns: the field's components, then the height), and whether
     the fit was determined (n,): the equilibrated matrix's smallest eigenvalue above
     geometry.QUADRIC_FIT_RCOND times its largest (the rule of the fitted normals).
     Undetermined rows hold the linear fit (c[:, :3] = 0), or zero where even that is
     singular."""
-    n = len(sums)
-    matrix = np.empty((n, 5, 5))
+    n = len(moments)
+    sums = np.concatenate([moments[:, :len(UPPER)], np.concatenate(
+        [field_sums.reshape(n, 5, 3), moments[:, len(UPPER):, None]], axis=2).reshape(n, 20)],
+        axis=1)
+    columns = sums.T  # (15 + 5 FITTED, n): the batched arithmetic runs along n
+    diagonal = np.stack([columns[UPPER.index((a, a))] for a in range(5)])
+    fitted = np.all(np.isfinite(diagonal) & (diagonal > 0.0), axis=0)
+    scale = 1.0 / np.sqrt(np.where(fitted, diagonal, 1.0))  # (5, n)
+    equilibrated = np.empty((5, 5, n))
     for column, (a, b) in enumerate(UPPER):
-        matrix[:, a, b] = matrix[:, b, a] = sums[:, column]
-    rhs = sums[:, len(UPPER):].reshape(n, 5, FITTED)
+        equilibrated[a, b] = equilibrated[b, a] = columns[column] * scale[a] * scale[b]
+    scaled_rhs = columns[len(UPPER):].reshape(5, FITTED, n) * scale[:, None, :]
+    solution, determinant = _cholesky_solve(equilibrated, scaled_rhs)
+    determined = fitted & (determinant > _SURE_DETERMINANT)
+    doubtful = np.flatnonzero(fitted & ~determined)
+    if len(doubtful):
+        matrices = equilibrated[:, :, doubtful].transpose(2, 0, 1)
+        eigenvalues = np.linalg.eigvalsh(matrices)
+        again = eigenvalues[:, 0] > geometry.QUADRIC_FIT_RCOND * eigenvalues[:, -1]
+        if again.any():  # determined, but not by the screen: solved again with LAPACK
+            solution[:, :, doubtful[again]] = np.linalg.solve(
+                matrices[again], scaled_rhs[:, :, doubtful[again]].transpose(2, 0, 1)
+            ).transpose(1, 2, 0)
+            determined[doubtful[again]] = True
     coefficients = np.zeros((n, 5, FITTED))
-    diagonal = np.einsum("nii->ni", matrix)
-    fitted = np.all(np.isfinite(diagonal) & (diagonal > 0.0), axis=1)
-    candidates = np.flatnonzero(fitted)
-    if len(candidates):
-        scale = 1.0 / np.sqrt(diagonal[candidates])
-        equilibrated = scale[:, :, None] * matrix[candidates] * scale[:, None, :]
-        solution, determinant = _cholesky_solve(equilibrated,
-                                                scale[:, :, None] * rhs[candidates])
-        determined = determinant > _SURE_DETERMINANT
-        doubtful = np.flatnonzero(~determined)
-        if len(doubtful):
-            eigenvalues = np.linalg.eigvalsh(equilibrated[doubtful])
-            determined[doubtful] = (eigenvalues[:, 0]
-                                    > geometry.QUADRIC_FIT_RCOND * eigenvalues[:, -1])
-            again = doubtful[determined[doubtful]]
-            if len(again):  # determined, but not by the screen: solved again with LAPACK
-                solution[again] = np.linalg.solve(equilibrated[again],
-                                                  scale[again, :, None] * rhs[candidates[again]])
-        solved = candidates[determined]
-        coefficients[solved] = scale[determined, :, None] * solution[determined]
-        fitted[:] = False
-        fitted[solved] = True
-    linear = np.flatnonzero(~fitted)
+    coefficients[determined] = (scale[:, None, :] * solution)[:, :, determined].transpose(2, 0, 1)
+    linear = np.flatnonzero(~determined)
     if len(linear):
-        corner = matrix[linear][:, 3:, 3:]
-        determinant = corner[:, 0, 0] * corner[:, 1, 1] - corner[:, 0, 1] ** 2
-        ok = determinant > geometry.QUADRIC_FIT_RCOND * np.einsum("nii->n", corner) ** 2
-        coefficients[linear[ok], 3:, :] = np.linalg.solve(corner[ok], rhs[linear[ok], 3:, :])
-    return coefficients, fitted
+        corner = _matrices(sums[linear])[:, 3:, 3:]
+        rhs = sums[linear, len(UPPER):].reshape(-1, 5, FITTED)[:, 3:, :]
+        corner_determinant = corner[:, 0, 0] * corner[:, 1, 1] - corner[:, 0, 1] ** 2
+        ok = corner_determinant > geometry.QUADRIC_FIT_RCOND * np.einsum("nii->n", corner) ** 2
+        coefficients[linear[ok], 3:, :] = np.linalg.solve(corner[ok], rhs[ok])
+    return coefficients, determined
 
 
 def chart_gradients(coefficients: np.ndarray, frames: np.ndarray, u=0.0, w=0.0) -> np.ndarray:

@@ -88,7 +88,7 @@ class VertexGeometry:
         self._sum_tensor = la.vector(self.index_map, bs=9)
         self._sum_moments = None  # allocated on first use of fitted_normals
         self._edge_pairs = None  # the owned cells' directed edges, for fitted gradients
-        self._sum_fit = self._sum_continued = None
+        self._sum_fit_moments = self._sum_fit = self._sum_continued = None
         self.mass = np.empty(self.n_local)
         self.refresh()
 
@@ -160,23 +160,41 @@ class VertexGeometry:
         to the fitted surface. O(h^2) on any mesh, where the lumped projection
         (recover_vector_gradient) is O(h). `normals` only orient the fits' planes: their
         error is absorbed by the fitted height (solver/gradient_fit.py)."""
+        frames, coefficients, fitted = self.quadratic_fits(field, normals)
+        gradients = gradient_fit.chart_gradients(coefficients, frames)
+        if self.comm.allreduce(int(np.count_nonzero(~fitted)), op=MPI.SUM):
+            gradients = self.continue_fits(frames, coefficients, fitted, gradients)
+        return gradients
+
+    def quadratic_fits(self, field: np.ndarray, normals: np.ndarray):
+        """The 1-ring fits of fitted_vector_gradient: the frames (n_local, 6), the
+        coefficients (n_local, 5, 4) and whether each vertex has a fit (n_local,)."""
         if self._edge_pairs is None:
             self._edge_pairs = gradient_fit.EdgePairs(self.owned_cells, self.n_local)
-            self._sum_fit = la.vector(self.index_map, bs=gradient_fit.FIT_COLUMNS)
+            self._sum_fit_moments = la.vector(self.index_map, bs=gradient_fit.MOMENT_COLUMNS)
+            self._sum_fit = la.vector(self.index_map, bs=gradient_fit.FIELD_COLUMNS)
             self._sum_continued = la.vector(self.index_map,
                                             bs=gradient_fit.CONTINUATION_COLUMNS)
         field = np.ascontiguousarray(field, dtype=np.float64)
+        normals = np.ascontiguousarray(normals, dtype=np.float64)
         frames = geometry.tangent_frames(normals)
         x = self.x
-        sums = self._vertex_sum(self._sum_fit, lambda out: gradient_fit.accumulate_fit_sums(
-            x, self._edge_pairs, frames, field, out))
-        coefficients, fitted = gradient_fit.solve_fits(sums)
-        gradients = gradient_fit.chart_gradients(coefficients, frames)
-        if self.comm.allreduce(int(np.count_nonzero(~fitted)), op=MPI.SUM):
-            continued = self._vertex_sum(
-                self._sum_continued, lambda out: gradient_fit.accumulate_continued_gradients(
-                    x, self._edge_pairs, frames, coefficients, fitted, out))
-            gradient_fit.finish_continued_gradients(gradients, fitted, continued)
+        moments = self._vertex_sum(self._sum_fit_moments, lambda out: geometry.
+                                   accumulate_quadric_fit(x, self.owned_cells, normals, out))
+        field_sums = self._vertex_sum(self._sum_fit, lambda out: gradient_fit.
+                                      accumulate_field_sums(x, self._edge_pairs, frames,
+                                                            field, out))
+        coefficients, fitted = gradient_fit.solve_fits(moments, field_sums)
+        return frames, coefficients, fitted
+
+    def continue_fits(self, frames, coefficients, fitted, gradients) -> np.ndarray:
+        """`gradients` with those of the vertices without a fit replaced by their fitted
+        neighbours' continued to them (solver/gradient_fit.py)."""
+        continued = self._vertex_sum(
+            self._sum_continued, lambda out: gradient_fit.accumulate_continued_gradients(
+                self.x, self._edge_pairs, frames, coefficients, fitted, out))
+        gradients = gradients.copy()
+        gradient_fit.finish_continued_gradients(gradients, fitted, continued)
         return gradients
 
     def vertex_normals(self, weighting: str = "angle") -> np.ndarray:

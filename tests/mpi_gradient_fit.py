@@ -12,7 +12,6 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.geometry import tangent_frames
 from fluidsurf.solver import gradient_fit
 from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
 
@@ -26,18 +25,11 @@ harmonic = np.column_stack([-x[:, 0] * x[:, 2], x[:, 1] * x[:, 2], x[:, 0]**2 - 
 divergence = np.einsum("nii->n", geometry.fitted_vector_gradient(harmonic, normals))
 
 # The method's steps with every 7th vertex treated as one without a fit.
-frames = tangent_frames(normals)
-pairs = geometry._edge_pairs
-sums = geometry._vertex_sum(geometry._sum_fit, lambda out: gradient_fit.accumulate_fit_sums(
-    x, pairs, frames, field, out))
-coefficients, fitted = gradient_fit.solve_fits(sums)
+frames, coefficients, fitted = geometry.quadratic_fits(field, normals)
 forced = geometry.input_indices() % 7 == 0
-kept = fitted & ~forced
-continued_gradient = gradient_fit.chart_gradients(coefficients, frames)
-continued = geometry._vertex_sum(
-    geometry._sum_continued, lambda out: gradient_fit.accumulate_continued_gradients(
-        x, pairs, frames, coefficients, kept, out))
-gradient_fit.finish_continued_gradients(continued_gradient, kept, continued)
+continued_gradient = geometry.continue_fits(
+    frames, coefficients, fitted & ~forced, gradient_fit.chart_gradients(coefficients, frames))
+pairs = geometry._edge_pairs
 
 n = geometry.n_owned
 unfitted = int(np.count_nonzero(~fitted[:n]))

@@ -97,9 +97,6 @@ def test_vertices_of_low_valence_take_their_neighbours_continued_fits():
     4.5e-3, 2.6e-3, 1.3e-3, 4.5e-4 against 4.8e-2, 2.6e-2, 1.3e-2, 6.3e-3 at the fitted
     vertices); the linear fit of the same sums, O(h), would give 7.6e-2, 7.3e-2, 3.7e-2,
     2.0e-2."""
-    from fluidsurf.geometry import tangent_frames
-    from fluidsurf.solver import gradient_fit
-
     for h in SIZES:
         surface = cached_surface(kind="sphere", h=h)
         geometry = surface.vertex_geometry
@@ -113,11 +110,7 @@ def test_vertices_of_low_valence_take_their_neighbours_continued_fits():
         exact = jacobian - np.einsum("nka,na,nb->nkb", jacobian, normals, normals)
         error = np.linalg.norm((geometry.fitted_vector_gradient(v, normals) - exact)
                                .reshape(-1, 9), axis=1)
-        sums = np.zeros((len(x), gradient_fit.FIT_COLUMNS))
-        gradient_fit.accumulate_fit_sums(x, gradient_fit.EdgePairs(geometry.owned_cells,
-                                                                   len(x)),
-                                         tangent_frames(normals), v, sums)
-        fitted = gradient_fit.solve_fits(sums)[1]
+        fitted = geometry.quadratic_fits(v, normals)[2]
         print(h, "unfitted", np.count_nonzero(~fitted), "max error there",
               error[~fitted].max(), "elsewhere", error[fitted].max())
         assert np.count_nonzero(~fitted) > 0

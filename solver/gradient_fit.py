@@ -22,7 +22,10 @@ exactly, so the gradient of a smooth field is O(h^2) on any mesh:
 The 5 x 5 normal matrix and the right-hand sides are sums over directed edges (i, j),
 taken over the cells a rank owns (a neighbour counts once per cell it shares with x_i,
 twice on a closed surface): the columns are summed across ranks like every other vertex
-sum, and the fit is the same on any number of ranks. A vertex of valence below 5 (4 on
+sum, and the fit is the same on any number of ranks. The matrix and the height's
+right-hand sides are exactly the moments of the quadric normal fit
+(geometry.accumulate_quadric_fit, C++, for the same frames); only the field's
+right-hand sides are summed here. A vertex of valence below 5 (4 on
 gmsh meshes: 2-9 per sphere at h = 0.078-0.0213) has too few neighbours for the fit;
 its gradient is then the mean of its fitted neighbours' chart gradients at x_i (their
 quadratics continued to it, O(h^2) as well), and where no neighbour has a fit, the

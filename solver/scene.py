@@ -9,7 +9,8 @@
     [output]     every, pvd_every, plots, checkpoint, max_frames
     [solver]     method, rtol, refactor_iterations, petsc_options
     [checks]     enabled, min_quality, max_normal_drift_deg, max_area_error,
-                 max_volume_error, warn_fraction, self_intersection   (solver/checks.py:
+                 max_volume_error, max_curvature_mismatch, warn_fraction,
+                 self_intersection   (solver/checks.py:
                  a run whose surface breaks down stops with status "failed")
 
 Unknown sections and keys, wrong types, out-of-range values and non-finite floats
@@ -88,6 +89,17 @@ class Model:
             surface; a loaded Scene always holds the resolved bool.
         H0: spontaneous curvature in the energy 1/(2 Be) int (H - H0)^2, in the sign
             convention of H (a sphere of radius R has H = -2/R).
+        Re: the Reynolds number of the surface flow (the viscous terms carry 2/Re).
+        Be: the bending number: the Helfrich energy is 1/(2 Be) int (H - H0)^2.
+        omega_t: the strength of the penalty on the normal part (v* . nu) of the extended
+            tangential velocity v*.
+        omega_a: the strength of the area penalty (omega_a / A0^2)(A - A0) H in the normal
+            equation, with [numerics] area_penalty (always on with flow = "none").
+        volume: the enclosed volume: "free", "multiplier" (held by one global Lagrange
+            multiplier, a pressure difference) or "penalty" (pulled back with strength
+            omega_v); forms/volume.py.
+        omega_v: with volume = "penalty", the force -(omega_v / Vol0^2)(Vol - Vol0) in the
+            normal equation.
     """
 
     Re: float = 1.0
@@ -173,11 +185,17 @@ PRESETS = {
 class Time:
     """Time stepping: uniform tau, or adaptive from tau (solver/time_step.py).
 
-    adaptive: choose each step so that the estimated local error of (V, v) stays near
-        `tolerance` relative to the velocity, within [tau_min, tau_max].
-    max_steps: the most steps a run may take. A fixed-step scene that needs more
-        (`step_count`), or an adaptive one whose initial tau would, is refused when it
-        is loaded; an adaptive run that passes it is stopped. Raise it to run more.
+    Attributes:
+        tau: the time step (adaptive: the first step, within [tau_min, tau_max]).
+        t_end: the end time; the last step is shortened to land on it (`step_count`).
+        adaptive: choose each step so that the estimated local error of (V, v) stays near
+            `tolerance` relative to the velocity, within [tau_min, tau_max].
+        tolerance: with adaptive, the local error per step aimed at, relative to the
+            size of the velocity.
+        tau_min, tau_max: with adaptive, the smallest and the largest step.
+        max_steps: the most steps a run may take. A fixed-step scene that needs more
+            (`step_count`), or an adaptive one whose initial tau would, is refused when it
+            is loaded; an adaptive run that passes it is stopped. Raise it to run more.
     """
 
     tau: float = 4.9e-3
@@ -193,10 +211,16 @@ class Time:
 class Output:
     """What a run writes.
 
-    max_frames: the most measures.csv rows, and the most surface.pvd frames, a run may
-        write (`frame_counts`: one at the start, one every `every` (`pvd_every`) steps
-        and one at the end); a scene that would write more is refused when it is
-        loaded. Raise it (or every / pvd_every) to write more.
+    Attributes:
+        every: a measures.csv row (and, with checkpoint, the state) every N steps.
+        pvd_every: a surface.pvd frame every N steps (0: every `every` steps).
+        plots: draw the plots of measures.csv when the run ends.
+        checkpoint: keep the last good state in state.npz, written at every output step
+            (what `--restart` continues from).
+        max_frames: the most measures.csv rows, and the most surface.pvd frames, a run may
+            write (`frame_counts`: one at the start, one every `every` (`pvd_every`) steps
+            and one at the end); a scene that would write more is refused when it is
+            loaded. Raise it (or every / pvd_every) to write more.
     """
 
     every: int = 10          # measures.csv row every N steps
@@ -210,14 +234,24 @@ class Output:
 class Solver:
     """Linear solver of the monolithic system.
 
-    method: "fieldsplit" (the default where there is a tangential velocity: GMRES with a
-        block Gauss-Seidel preconditioner, ILU(1) on v* and a lagged LU of vertex blocks
-        on the scalar fields), "lagged-lu" (the default with flow = "none": GMRES
-        preconditioned by a MUMPS LU of an earlier step, refactorised when that is
-        cheaper or GMRES needs more than `refactor_iterations`), "direct" (MUMPS LU
-        every step, the reference) or "petsc" (only `petsc_options`, prefix-free
-        options). The GMRES methods give the direct answer to rtol (the residual's);
-        solver/linear_solver.py has the measurements behind the choice.
+    Attributes:
+        method: "fieldsplit" (the default where there is a tangential velocity: GMRES with
+            a block Gauss-Seidel preconditioner, ILU(1) on v* and a lagged LU of vertex
+            blocks on the scalar fields), "lagged-lu" (the default with flow = "none":
+            GMRES preconditioned by a MUMPS LU of an earlier step, refactorised when that
+            is cheaper or GMRES needs more than `refactor_iterations`), "direct" (MUMPS LU
+            every step, the reference) or "petsc" (only `petsc_options`, prefix-free
+            options). The GMRES methods give the direct answer to rtol (the residual's);
+            solver/linear_solver.py has the measurements behind the choice.
+        rtol: the relative residual tolerance of GMRES; unset, the method's DEFAULT_RTOL,
+            1e-10 for a method without one.
+        refactor_iterations: with "lagged-lu", the most GMRES iterations on the lagged
+            factorisation before the step is solved again with a fresh one.
+        petsc_options: PETSc options without a prefix (e.g. {mat_mumps_icntl_14 = 50}),
+            over the method's own; with "petsc", the only ones. An option that makes
+            petsc4py import a Python object must name one of PETSC_PYTHON_TYPES; the
+            PETSC_FILE_OPTIONS and any value with a ':' or a '/' (which would make PETSc
+            read or write a file) are refused.
     """
 
     method: str | None = None   # unset: fieldsplit, or lagged-lu without a v (flow = "none")

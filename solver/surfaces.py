@@ -94,7 +94,8 @@ class SurfaceSpec:
             and states do not carry them).
         path: surface file for kind = "file" (.msh via gmsh; a run's surface.pvd,
             .pvtu, .vtu or state.npz; anything meshio reads).
-        normals: initial normal source, one of NORMAL_SOURCES ("auto" picks per kind).
+        normals: initial normal source, one of NORMAL_SOURCES ("auto" picks per kind:
+            AUTO_NORMAL_SOURCE; a file takes auto, mesh-angle, mesh-area or mesh-fit).
         frame_time: with a .pvd path, take the frame nearest this time (unset: the last).
     """
 

@@ -3,6 +3,7 @@ refuse to write over a run, say their runtime in --help, and re-plot with --plot
 demos/python_api.py runs the Python route."""
 
 import json
+import math
 import sys
 
 import pytest
@@ -101,9 +102,20 @@ def test_quick_convergence_study_has_second_order_in_h(tmp_path):
     assert len(rows) == 3
     errors = [float(row["e"]) for row in rows]
     orders = [float(row["EOC_h"]) for row in rows[1:]]
-    print("e", errors, "EOC_h", orders)
+    vertex_errors = [float(row["e_vertex"]) for row in rows]
+    vertex_orders = [float(row["EOC_h_vertex"]) for row in rows[1:]]
+    print("e", errors, "EOC_h", orders, "e_vertex", vertex_errors, "EOC_h_vertex",
+          vertex_orders)
     assert errors[0] > errors[1] > errors[2]
-    assert min(orders) >= 1.5
+    # e (div_S v of the 1-ring fits): 2.45e-2, 1.52e-2, 6.2e-3, orders 1.35 and 2.66 on
+    # these small meshes, 1.98 from h = 0.2 to 0.1 (2026-12-18, rigid_mode_projection
+    # off; 2.24e-2, 1.39e-2, 5.27e-3, 2.08 with the working tree's preset of that day).
+    sizes = [float(row["h"]) for row in rows]
+    assert math.log(errors[0] / errors[2]) / math.log(sizes[0] / sizes[2]) >= 1.85
+    # e_vertex (the lumped projection's, the headline e before): 3.51e-2, 1.81e-2,
+    # 9.80e-3, orders 1.86, 1.83.
+    assert vertex_errors[0] > vertex_errors[1] > vertex_errors[2]
+    assert min(vertex_orders) >= 1.5
     with open(tmp_path / "work_precision_killing.csv") as file:
         points = list(csv.DictReader(file))
     assert {(p["preset"], p["solver"]) for p in points} == {

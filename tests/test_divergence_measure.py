@@ -18,7 +18,8 @@ SIZES = (0.2, 0.14, 0.1, 0.07)
 
 def initial_measures(kind: str, h: float, state=None, **initial) -> dict:
     """The measures at t = 0 of a scene on `kind` at h, after `state(x, normals) ->
-    (V, v)` (if given) has set the vertex values."""
+    (V, v)` (if given) has set the vertex values. H in V H is the curvature recovered
+    from the normals (the scheme's H at t = 0 without terms added to it)."""
     scene = scene_from_dict({"surface": {"kind": kind, "h": h}, "initial": initial,
                              "time": {"tau": 0.01, "t_end": 0.01}})
     simulation = Simulation(scene, MPI.COMM_SELF)
@@ -26,6 +27,9 @@ def initial_measures(kind: str, h: float, state=None, **initial) -> dict:
         V, v = state(simulation.geometry.x, simulation.normals)
         simulation.V.x.array[:] = V
         simulation.v.x.array[:] = v.ravel()
+        n = simulation.geometry.n_local
+        simulation.mean_curvature.x.array[:n] = simulation.geometry.curvature(
+            simulation.normals).mean
     return simulation.measures()
 
 

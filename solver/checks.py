@@ -137,8 +137,7 @@ def curvature_mismatch(simulation) -> float:
     without bound when the positions wrinkle at the grid scale, which the recovered
     curvature, and so the bending energy, does not see."""
     vertex_geometry = simulation.geometry
-    n = vertex_geometry.n_local
-    H = simulation.mean_curvature.x.array[:n]
+    H = simulation.recovered_mean_curvature  # without [numerics] roughness_control's part
     difference = vertex_geometry.position_curvature_vector() - H[:, None] * simulation.normals
     scale = vertex_geometry.l2_norm(H)
     return vertex_geometry.l2_norm(difference) / scale if scale > 0 else 0.0

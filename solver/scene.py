@@ -148,6 +148,14 @@ class Numerics:
             discrete curvature gives a spurious one (docs/momentum.md): a surface at rest
             then stays at rest. On in the converged preset; off in the paper preset,
             whose scheme has no such step.
+        roughness_control: add to the recovered mean curvature H the change since t = 0
+            of the grid-scale part of the triangulation's own curvature, (g - g0) . nu
+            with g = Lap_S X - ring_average(Lap_S X) (solver/vertex_geometry.py,
+            Simulation._grid_scale_curvature). The recovered H averages triangle
+            gradients of the normal and does not see a roughness of the positions at
+            the grid scale, so without it nothing resists that roughness and it grows
+            step by step under a volume constraint (docs/mesh_motion.md, "Grid-scale
+            wrinkling"). On in the converged preset, off in the paper preset.
         quadrature_degree: of every integral.
     """
 
@@ -163,6 +171,7 @@ class Numerics:
     mesh_motion: str | None = None
     mesh_relaxation_rate: float | None = None
     rigid_mode_projection: bool | None = None
+    roughness_control: bool | None = None
     quadrature_degree: int | None = None
 
 
@@ -171,13 +180,14 @@ PRESETS = {
     "paper": dict(D=62.5, bending="explicit", viscous="cartesian", area_constraint="curvature",
                   area_penalty=True, area_correction=False, normal="evolved", inertia="oseen",
                   mesh_motion="normal", mesh_relaxation_rate=200.0,
-                  rigid_mode_projection=False, quadrature_degree=4),
+                  rigid_mode_projection=False, roughness_control=False, quadrature_degree=4),
     # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
     "converged": dict(D=0.0, bending="implicit", viscous="covariant",
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",
                       mesh_motion="normal", mesh_relaxation_rate=200.0,
-                      rigid_mode_projection=True, quadrature_degree=4),
+                      rigid_mode_projection=True, roughness_control=True,
+                      quadrature_degree=4),
 }
 
 

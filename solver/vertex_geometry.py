@@ -219,6 +219,25 @@ class VertexGeometry:
         cosine = np.clip(np.sum(self.vertex_normals("angle") * normals, axis=1), -1.0, 1.0)
         return self.max_norm(np.degrees(np.arccos(cosine)))
 
+    def ring_average(self, values: np.ndarray) -> np.ndarray:
+        """The area-weighted average over each vertex's triangles of the triangle means of
+        a vertex field, (n_local,): a low-pass that keeps smooth fields to about O(h^2)
+        (L2 orders 1.8 and 1.7 on gmsh spheres, tests/test_roughness.py) and removes the
+        grid-scale part."""
+        values = np.asarray(values, dtype=np.float64)
+        x, cells = self.x, self.owned_cells
+
+        def accumulate(out):
+            corners = [x[cells[:, k]] for k in range(3)]
+            area = 0.5 * np.linalg.norm(np.cross(corners[1] - corners[0],
+                                                 corners[2] - corners[0]), axis=1)
+            weighted_mean = values[cells].mean(axis=1) * area / 3.0
+            for k in range(3):
+                np.add.at(out, cells[:, k], weighted_mean)
+
+        # sum_T |T|/3 mean_T(f) over the vertex's triangles, divided by its lumped mass
+        return self._vertex_sum(self._sum_scalar, accumulate) / self.mass
+
     def position_curvature_vector(self) -> np.ndarray:
         """The mean-curvature vector of the triangulation itself, H nu = Lap_S X, at the
         vertices, (n_local, 3): the P1 Laplace-Beltrami of the positions, mass-lumped,

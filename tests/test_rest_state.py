@@ -81,11 +81,13 @@ def test_the_volume_multiplier_no_longer_pushes_an_ellipsoid():
     multiplier's and the tension's normal forces along the evolved normals (which drift
     5 deg off the mesh's) have a net force of order 1, which moves the body (measured: |P|
     1.22 at t = 5 and at most 1.51 before, its centroid 1.1 away from the origin by
-    t = 30). With the projection: 0.031 at t = 5, at most 0.088 (in the first transient)."""
+    t = 30), without [numerics] roughness_control. With the projection: 0.031 at t = 5, at
+    most 0.088 (in the first transient). (The roughness control alone takes most of the
+    push away, |P| 0.16 at t = 5: the surface it keeps smooth tilts its normals less.)"""
     data = {"surface": {"kind": "ellipsoid", "h": 0.2, "a": 1.0, "b": 0.8, "c": 0.6},
             "model": {"volume": "multiplier", "Be": 0.5}}
     kept, kept_largest = run(data, True, (5.0,))
-    pushed, _ = run(data, False, (5.0,))
+    pushed, _ = run({**data, "numerics": {"roughness_control": False}}, False, (5.0,))
     assert kept[5.0]["P"] < 0.1 and kept_largest < 0.2
     assert pushed[5.0]["P"] > 0.5
 

@@ -155,7 +155,10 @@ class Numerics:
             gradients of the normal and does not see a roughness of the positions at
             the grid scale, so without it nothing resists that roughness and it grows
             step by step under a volume constraint (docs/mesh_motion.md, "Grid-scale
-            wrinkling"). On in the converged preset, off in the paper preset.
+            wrinkling"). Off in both presets: it keeps a volume-constrained vesicle
+            smooth, but on the perturbed sphere, whose normal-only mesh motion distorts
+            the triangles, the reference g0 goes stale and the triangles collapse by
+            t ~ 0.3. demos/volume_constraint.toml sets it.
         quadrature_degree: of every integral.
     """
 
@@ -186,7 +189,7 @@ PRESETS = {
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",
                       mesh_motion="normal", mesh_relaxation_rate=200.0,
-                      rigid_mode_projection=True, roughness_control=True,
+                      rigid_mode_projection=True, roughness_control=False,
                       quadrature_degree=4),
 }
 

@@ -33,7 +33,8 @@ DEMO_SCENES = {
                                    + PROJECTION),
     "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia", "incompressibility"]),
     "torus_evolving.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
-    "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"] + PROJECTION),
+    "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"] + PROJECTION
+                               + ["roughness control"]),
     "large_deformation.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
     "oblate_vesicle.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier", "ALE"] + PROJECTION),
     "fused_spheres.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),

@@ -46,9 +46,9 @@ def test_roughness_control_keeps_a_volume_constrained_surface_smooth():
 def test_the_initial_surface_gets_no_force_from_it():
     """The reference is the initial mesh's own grid-scale curvature: at t = 0 the scheme's
     H is the recovered one exactly, so a sphere at rest stays an exact equilibrium."""
-    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2}}),
+    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
+                                             "numerics": {"roughness_control": True}}),
                             MPI.COMM_SELF)
-    assert simulation.numerics["roughness_control"]
     n = simulation.geometry.n_local
     assert np.array_equal(simulation.mean_curvature.x.array[:n],
                           simulation.recovered_mean_curvature)
@@ -57,8 +57,10 @@ def test_the_initial_surface_gets_no_force_from_it():
 
 def test_the_control_adds_the_change_of_the_grid_scale_curvature():
     """Positions pushed along the normals by a rough pattern: the added H is the change of
-    the grid-scale curvature along the normal, and the paper preset adds nothing."""
-    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2}}),
+    the grid-scale curvature along the normal; off (both presets' default) it adds
+    nothing."""
+    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
+                                             "numerics": {"roughness_control": True}}),
                             MPI.COMM_SELF)
     geometry = simulation.geometry
     before = simulation._grid_scale_curvature()
@@ -73,10 +75,11 @@ def test_the_control_adds_the_change_of_the_grid_scale_curvature():
     assert np.allclose(added, expected, rtol=0, atol=1e-12)
     # a rough push raises the curvature where it pushes outward (H < 0 on the sphere)
     assert np.corrcoef(added, -signs)[0, 1] > 0.5
-    paper = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
-                                        "numerics": {"preset": "paper"}}), MPI.COMM_SELF)
-    assert not paper.numerics["roughness_control"]
-    assert "roughness control" not in paper.active_terms()
+    for preset in ("converged", "paper"):
+        default = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
+                                              "numerics": {"preset": preset}}), MPI.COMM_SELF)
+        assert not default.numerics["roughness_control"]
+        assert "roughness control" not in default.active_terms()
 
 
 def test_the_ring_average_keeps_smooth_fields_to_about_second_order():

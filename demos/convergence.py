@@ -10,8 +10,10 @@ times, each against a reference run (the paper's Fig. 1 quantities).
     .venv/bin/python demos/convergence.py [--quick] [--levels N] [--t-end T]
         [--benchmark killing|perturbed|both] [--preset converged|paper]
         [--solver fieldsplit|direct|lagged-lu] [--reference-level K] [--work-precision]
-        [--out DIR] [--overwrite]
+        [--set SECTION.KEY=VALUE ...] [--out DIR] [--overwrite]
 
+--set overrides a scene value of every run after the level's own (h, tau, t_end, output),
+e.g. numerics.rigid_mode_projection=false.
 --levels N takes the N coarsest of LEVELS (the paper's four from the second on; default
 4) or, with --quick, of QUICK_LEVELS (default all 3).
 --solver picks the solver of the table's runs (default fieldsplit, 5x faster than the
@@ -73,13 +75,13 @@ def level_tau(h: float, tau: float, t_end: float) -> float:
 
 
 def run_level(benchmark: str, h: float, tau: float, t_end: float, preset: str, solver: str,
-              out: pathlib.Path, overwrite: bool = False) -> dict:
+              out: pathlib.Path, overwrite: bool = False, extra=()) -> dict:
     overrides = [f"surface.h={h}", f"time.tau={tau}", f"time.t_end={t_end}",
                  f'numerics.preset="{preset}"', f'solver.method="{solver}"',
                  "output.every=1", "output.plots=false", "output.checkpoint=false",
                  "output.pvd_every=100000000",
                  # A row every step: more rows than the default max_frames on fine levels.
-                 f"output.max_frames={max(2000, round(t_end / tau) + 2)}"]
+                 f"output.max_frames={max(2000, round(t_end / tau) + 2)}", *extra]
     scene = load_scene(str(SCENES[benchmark]), overrides)
     rows = run_scene(scene, str(out), MPI.COMM_WORLD, progress=False, command=sys.argv,
                      overwrite=overwrite)
@@ -171,7 +173,7 @@ def write_table(rows: list[dict], path: pathlib.Path, title: str) -> None:
 
 
 def main():
-    parser = demo_parser(__doc__, plot_only=False, overrides=False)
+    parser = demo_parser(__doc__, plot_only=False)
     parser.add_argument("--benchmark", default="both", choices=["killing", "perturbed", "both"])
     parser.add_argument("--levels", type=int, default=None)
     parser.add_argument("--solver", default="fieldsplit", choices=SOLVERS)
@@ -206,7 +208,8 @@ def main():
             tau = level_tau(h, tau, t_end)
             for preset, solver in combos:
                 run = run_level(benchmark, h, tau, t_end, preset, solver,
-                                out / benchmark / f"h{h:g}_{preset}_{solver}", args.overwrite)
+                                out / benchmark / f"h{h:g}_{preset}_{solver}", args.overwrite,
+                                args.overrides)
                 runs[(preset, solver)].append(run)
                 if MPI.COMM_WORLD.rank == 0:
                     print(f"{benchmark}: h = {h:g}, tau = {tau:.4g}, {preset}/{solver}: "
@@ -219,7 +222,7 @@ def main():
                 h, tau = reference_level
                 reference = run_level(benchmark, h, level_tau(h, tau, t_end), t_end,
                                       *combos[0], out / benchmark / f"h{h:g}_reference",
-                                      args.overwrite)
+                                      args.overwrite, args.overrides)
                 if MPI.COMM_WORLD.rank == 0:
                     print(f"{benchmark}: reference h = {h:g}: {reference['steps']} steps in "
                           f"{reference['wall_s']:.1f} s", flush=True)

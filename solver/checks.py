@@ -98,16 +98,16 @@ class Checks:
                                                                            KSP fails at 22.1
 
     The curvature mismatch ||Lap_S X - H nu|| / ||H|| (measured 2026-12-18, the same
-    way, converged preset with the rigid-mode projection; docs/mesh_motion.md, "Grid-scale
-    wrinkling"): 0.04-0.09 on gmsh's meshes at t = 0, the cotangent curvature's own
-    error; healthy runs: killing h = 0.1 0.073 at t = 10, perturbed_sphere h = 0.1 0.34 at
-    t = 10 (slowly growing), torus_evolving h = 0.05 0.21 at t = 4. Wrinkling runs, whose
-    shapes are lost (the bending energy falls below the least of their genus): the
-    volume-multiplier ellipsoid at h = 0.1 passes 0.6 at t = 6 and 1.3 at t = 8 (its
-    prolate gone by t = 10), torus_evolving at h = 0.1 0.7 at t = 4.7 and 1.8 at t = 5.5,
-    the oblate vesicle 0.52 at t = 8.2 and 0.87 at t = 9.4; the paper preset's breakdown
-    passes 0.7 at t = 0.37, before its drift. max_curvature_mismatch = 1 stops them where
-    the energy no longer describes the surface, and warns at 0.7.
+    way, converged preset; docs/mesh_motion.md, "Grid-scale wrinkling"): 0.05-0.09 on
+    gmsh's meshes at t = 0, the cotangent curvature's own error. Healthy runs:
+    perturbed_sphere h = 0.15, tau = 0.01 0.20 at t = 1; torus_evolving h = 4.68e-2
+    0.21 at t = 4; killing h = 0.1 about 0.07 at t = 10. Wrinkling runs, whose shapes are
+    lost (the bending energy falls below the least of their genus): volume_constraint
+    (h = 0.1, without its roughness control) 0.27 at t = 4, 0.58 at t = 6, 1 at t = 7.4;
+    torus_evolving at h = 0.1 0.46 at t = 3.1, 0.72 at t = 4.7, 1 at t = 5.8;
+    oblate_vesicle 0.52 at t = 8.2, 0.87 at t = 9.4, 1 at t = 9.8; the paper preset's
+    breakdown passes 0.7 at t = 0.37, before its drift. max_curvature_mismatch = 1 stops
+    them where the energy no longer describes the surface, and warns at 0.7.
 
     So min_quality = 0.1 (below the 0.3 a good run keeps; the healthy runs stay above
     0.41, the torus at t = 1 at 0.22: q = 0.1 is a sliver with a 5 degree angle)

@@ -232,8 +232,8 @@ class VertexGeometry:
             area = 0.5 * np.linalg.norm(np.cross(corners[1] - corners[0],
                                                  corners[2] - corners[0]), axis=1)
             weighted_mean = values[cells].mean(axis=1) * area / 3.0
-            for k in range(3):
-                np.add.at(out, cells[:, k], weighted_mean)
+            out += np.bincount(cells.ravel(), weights=np.repeat(weighted_mean, 3),
+                               minlength=len(out))
 
         # sum_T |T|/3 mean_T(f) over the vertex's triangles, divided by its lumped mass
         return self._vertex_sum(self._sum_scalar, accumulate) / self.mass
@@ -258,10 +258,15 @@ class VertexGeometry:
                         corners[1] - corners[0]]
             twice_area = np.linalg.norm(np.cross(opposite[2], -opposite[1]), axis=1)
             # the P1 stiffness on a triangle: (grad phi_i . grad phi_j) |T| = e_i . e_j / (4 |T|)
+            rows = np.empty((len(cells), 3, 3))
             for i in range(3):
-                row = sum((np.einsum("ij,ij->i", opposite[i], opposite[j])
-                           / (2.0 * twice_area))[:, None] * corners[j] for j in range(3))
-                np.add.at(out, cells[:, i], -row)
+                rows[:, i] = -sum((np.einsum("ij,ij->i", opposite[i], opposite[j])
+                                   / (2.0 * twice_area))[:, None] * corners[j]
+                                  for j in range(3))
+            flat = cells.ravel()
+            for component in range(3):
+                out[:, component] += np.bincount(flat, weights=rows[:, :, component].ravel(),
+                                                 minlength=len(out))
 
         return self._vertex_sum(self._sum_vector, accumulate) / self.mass[:, None]
 

@@ -100,7 +100,8 @@ class Checks:
     The curvature mismatch ||Lap_S X - H nu|| / ||H|| (measured 2026-12-18, the same
     way, converged preset; docs/mesh_motion.md, "Grid-scale wrinkling"): 0.05-0.09 on
     gmsh's meshes at t = 0, the cotangent curvature's own error. Healthy runs:
-    perturbed_sphere h = 0.15, tau = 0.01 0.20 at t = 1; torus_evolving h = 4.68e-2
+    perturbed_sphere h = 0.1 0.28 at t = 4 and 0.45 at t = 40 (slowly growing; the
+    quality stays 0.434), h = 0.15, tau = 0.01 0.20 at t = 1; torus_evolving h = 4.68e-2
     0.21 at t = 4; killing h = 0.1 about 0.07 at t = 10. Wrinkling runs, whose shapes are
     lost (the bending energy falls below the least of their genus): volume_constraint
     (h = 0.1, without its roughness control) 0.27 at t = 4, 0.58 at t = 6, 1 at t = 7.4;

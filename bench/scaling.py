@@ -104,13 +104,15 @@ def main():
         h = float(h_text)
         size = {"h": h, "unknowns": next(run["unknowns"] for run in runs if run["h"] == h)}
         for ranks in args.ranks:
-            means = [run["mean_total_ms"] for run in runs if run["h"] == h and run["ranks"] == ranks]
+            means = [run["mean_total_ms"] for run in runs
+                     if run["h"] == h and run["ranks"] == ranks]
             size[f"mean_ms_{ranks}_ranks"] = means
             size[f"median_of_means_{ranks}_ranks"] = round(statistics.median(means), 2)
         if 1 in args.ranks:
             for ranks in args.ranks:
                 if ranks > 1:
-                    ratios = [a / b for a, b in zip(size["mean_ms_1_ranks"], size[f"mean_ms_{ranks}_ranks"])]
+                    ratios = [a / b for a, b in zip(size["mean_ms_1_ranks"],
+                                                    size[f"mean_ms_{ranks}_ranks"])]
                     size[f"speedup_{ranks}_ranks"] = [round(r, 3) for r in ratios]
                     size[f"median_speedup_{ranks}_ranks"] = round(statistics.median(ratios), 3)
         sizes.append(size)

@@ -63,7 +63,8 @@ def measure_step_cost(simulation: Simulation, steps: int = 20, warmup: int = 3) 
         output_samples.append(time.perf_counter() - start)
     report = simulation.geometry.report()
     return {
-        "start_time": start_time, "tau": simulation.tau, "vertices": report.vertices, "unknowns": int(simulation.A.getSize()[0]),
+        "start_time": start_time, "tau": simulation.tau, "vertices": report.vertices,
+        "unknowns": int(simulation.A.getSize()[0]),
         "fields": simulation.fields, "terms": simulation.active_terms(),
         "solver": simulation.scene.solver.method, "steps_timed": steps,
         "median_ms": {k: round(1e3 * float(np.median(v)), 2) for k, v in samples.items()},

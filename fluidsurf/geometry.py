@@ -17,8 +17,8 @@ vertices across ranks); the finish functions (``normalize_rows_inplace``,
 act per vertex. The quadric-fitted normals follow the same pattern
 (:func:`accumulate_quadric_fit`, then :func:`fitted_normals_from_moments`).
 ``lumped_mass``, ``recover_scalar_gradient``, ``vertex_normals``,
-``fitted_vertex_normals`` and ``curvature`` do both on a serial mesh. ``measure_mesh`` returns per-call sums and extrema
-for the caller to reduce.
+``fitted_vertex_normals`` and ``curvature`` do both on a serial mesh. ``measure_mesh``
+returns per-call sums and extrema for the caller to reduce.
 
 Inputs are coerced with ``np.ascontiguousarray`` to float64 / int32. Arrays written in
 place (``*_inplace`` targets and ``out`` / ``mass`` of ``accumulate_*``) are NOT coerced:

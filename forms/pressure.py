@@ -2,8 +2,10 @@ r"""The pressure equation for p^m: paper (num5space), the row of test function b
 
 Weak form on S^m:
 
-    tau (grad p, grad beta) - (v*, grad beta) - (V H, beta)        = 0   area_constraint = "curvature"
+    tau (grad p, grad beta) - (v*, grad beta) - (V H, beta)        = 0   "curvature"
     tau (grad p, grad beta) - (v*, grad beta) + (div_h(V nu), beta) = 0   "discrete-divergence"
+
+(the two area_constraint choices)
 
 and with area_correction the right-hand side ((A0 - A)/(tau A), beta), so that testing
 with beta = 1 gives tau int div_h(V nu) = A0 - A: the next mesh area is A0 up to the

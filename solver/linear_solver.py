@@ -173,7 +173,8 @@ class VertexInterleaving:
         new_of_old = [self._local_index(np.arange(n_owned), f)[:, None] + np.arange(bs)
                       for f, bs in enumerate(block_sizes)]
         # order[k]: the block system's local index of the k-th interleaved unknown.
-        self.order = np.argsort(np.concatenate([x.ravel() for x in new_of_old])).astype(PETSc.IntType)
+        self.order = np.argsort(np.concatenate([x.ravel() for x in new_of_old])).astype(
+            PETSc.IntType)
         start = A.getOwnershipRange()[0]
         self.rows = PETSc.IS().createGeneral(start + self.order, comm=A.getComm())
         # PETSc 3.18's MPIAIJ submatrix is wrong for an unsorted permutation when the

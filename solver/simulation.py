@@ -381,6 +381,7 @@ class Simulation:
         previous = common.PreviousState(normal_velocity=self.V_old, tangential_velocity=self.v_old,
                                         mesh_velocity=self.mesh_velocity)
         dx = common.measure(self.mesh, self.choices)
+
         def normal_row():
             a, L = normal_velocity_row(unknowns, geometry, previous, self.parameters,
                                        self.choices, dx)
@@ -626,7 +627,8 @@ class Simulation:
         if self.ale:
             self.mesh_velocity.x.array[: 3 * n] = mesh_velocity.ravel()
         if self.numerics["normal"] != "evolved":
-            self.normals[:] = (self.geometry.fitted_normals() if self.numerics["normal"] == "mesh-fit"
+            self.normals[:] = (self.geometry.fitted_normals()
+                               if self.numerics["normal"] == "mesh-fit"
                                else self.geometry.vertex_normals("angle"))
         self._update_geometry_coefficients()
 

@@ -16,7 +16,8 @@ that velocity's size (so a small normal velocity under a large rotation is still
 controlled), with a floor of a tenth of its largest size so far, so that a velocity
 passing through zero or dying out does not force tiny steps. The
 larger ratio r_m = err_m / scale sets the next step,
-tau_(m+1) = tau_m * clip(0.9 r_m^(-1/2), 0.5, 2), within [tau_min, tau_max]. Steps are not rejected (the mesh has already moved explicitly):
+tau_(m+1) = tau_m * clip(0.9 r_m^(-1/2), 0.5, 2), within [tau_min, tau_max]. Steps are
+not rejected (the mesh has already moved explicitly):
 the controller keeps the error per step near the tolerance by choosing the next one.
 """
 
@@ -24,8 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-
-import numpy as np
 
 SAFETY = 0.9
 MAX_GROWTH, MAX_SHRINK = 2.0, 0.5

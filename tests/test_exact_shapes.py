@@ -82,7 +82,8 @@ def test_perturbed_sphere_gauss_bonnet_by_quadrature():
 
     def position(p, t):
         rr = 1 + r0 * np.cos(p) * np.sin(3 * t)
-        return rr[:, None] * np.column_stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)])
+        return rr[:, None] * np.column_stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p),
+                                              np.cos(t)])
 
     area_element = np.linalg.norm(np.cross(
         (position(P, T + step) - position(P, T - step)) / (2 * step),

@@ -162,7 +162,6 @@ def test_refresh_every_step_factorises_each_new_matrix_once():
     assert factorizations == [1, 0] * 4
 
 
-
 def test_a_second_destroy_is_harmless():
     """destroy drops the python PCs' implementation first (solver/linear_solver.py): on
     an already destroyed solver there is nothing left to drop."""
@@ -177,6 +176,7 @@ def test_a_second_destroy_is_harmless():
     solver.destroy()
     solver.destroy()
     assert not solver.ksp.handle
+
 
 def test_fieldsplit_solves_a_failed_attempt_again_with_a_fresh_scalar_lu():
     """A radian a step: the lagged scalar LU needs about LAGGED_SPLIT_ITERATIONS, and at

@@ -87,7 +87,8 @@ def test_the_covariant_viscous_form_is_the_literal_one_regrouped():
     literal, regrouped = values
     assert np.abs(regrouped - literal).max() <= 1e-13 * np.abs(literal).max()
     # Not the projection-free reading: the regrouping keeps P's effect.
-    cartesian = assemble_matrix(fem.form(viscous_form(v, alpha, P, Choices(viscous="cartesian")) * dx))
+    cartesian = assemble_matrix(fem.form(
+        viscous_form(v, alpha, P, Choices(viscous="cartesian")) * dx))
     cartesian.assemble()
     assert np.abs(cartesian.getValuesCSR()[2] - literal).max() > 1e-3 * np.abs(literal).max()
 
@@ -150,7 +151,8 @@ def test_converged_preset_agrees_between_tau_and_half_tau_through_the_first_peak
 def test_converged_preset_relaxes_the_perturbed_sphere():
     rows = simulate(perturbed_scene(0.15, 0.01), t_end=3.5, every=10)
     print("sigma_S", rows["sigma_S"][[0, -1]], "area drift",
-          np.max(np.abs(rows["area"] / rows["area"][0] - 1)), "drift", rows["normal_drift_deg"].max())
+          np.max(np.abs(rows["area"] / rows["area"][0] - 1)), "drift",
+          rows["normal_drift_deg"].max())
     assert rows["sigma_S"][-1] < 0.05 * rows["sigma_S"][0]
     assert np.max(np.abs(rows["area"] / rows["area"][0] - 1)) < 0.01
     assert rows["normal_drift_deg"].max() < 10.0

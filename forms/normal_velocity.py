@@ -69,8 +69,8 @@ grad (u . nu_h) ~ (2/Be) u . int (H + 2) nu on the unit sphere (1 % apart at h =
 l = 1 part of the recovered curvature's error, 1.2e-4 at h = 0.1 and nearly all of the
 discrete net force there. A sphere at rest then accelerates as a rigid body, which
 viscosity does not damp. The solver can remove this part every step
-(solver/simulation.py, `_remove_rigid_modes`; [numerics] rigid_mode_projection, off
-by default).
+(solver/simulation.py, `_remove_rigid_modes`; [numerics] rigid_mode_projection, on in
+the converged preset).
 With F_i = (f, phi_i) (`energy_force`, plus the volume multiplier's lambda c_i), the
 lumped masses m_i and the rigid normal velocities r_i = (nu_i, X_i x nu_i), it replaces
 F_i by F_i - m_i r_i . c, where c solves (sum_i m_i r_i r_i^T) c = sum_i r_i F_i: the

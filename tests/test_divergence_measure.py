@@ -38,7 +38,7 @@ def test_the_killing_field_has_no_divergence_error_at_t0():
     The quadratic fits reproduce every field linear in X on the fitted chart, so e(0) is
     rounding: measured 5.4e-10, 4.6e-10, 3.1e-10, 1.9e-10 at h = 0.2 ... 0.07 (|v| <= 1).
     The lumped projection gives 3.1e-2, 1.9e-2, 1.1e-2, 7.0e-3 (orders 1.35, 1.59,
-    1.32; on the paper's levels 1.52, 1.26, 1.31, 1.23, README)."""
+    1.32; on the paper's levels 1.52, 1.26, 1.31, 1.23, docs/results.md)."""
     for h in SIZES:
         measures = initial_measures("sphere", h, velocity="killing", axis=[0.0, -1.0, 0.0])
         print(h, measures["div_error"], measures["div_error_vertex"])

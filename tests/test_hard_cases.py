@@ -4,7 +4,7 @@ motion breaks down and the surface checks stop it; and the ALE runs agree with t
 normal-only runs where both work, converging to each other in h.
 
 The demo scenes (demos/torus_evolving.toml, large_deformation.toml, oblate_vesicle.toml,
-fused_spheres.toml) are these cases at the paper's resolution; README, "Hard cases".
+fused_spheres.toml) are these cases at the paper's resolution; docs/hard_cases.md.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def test_the_evolving_torus_runs_with_ale_and_fails_without(tmp_path):
     """h = 0.1, t <= 1.6: past t ~ 1.3 the normal-only motion turns the normal over at the
     inner equator and the checks stop it; with ALE the run is done with its drift below
     10 degrees and its minimum quality at 0.28 (measured; at the demo's h = 0.0468 it
-    stays above 0.32 to t = 10, README "Hard cases")."""
+    stays above 0.32 to t = 10, docs/hard_cases.md)."""
     common = ("surface.h=0.1", "time.t_end=1.6", "output.every=20")
     ale, provenance, rows = fluidsurf_run(tmp_path, "torus_evolving.toml", *common, name="ale")
     assert ale.returncode == 0 and provenance["status"] == "done", ale.stderr[-2000:]

@@ -137,7 +137,7 @@ def test_converged_preset_agrees_between_tau_and_half_tau_through_the_first_peak
     fine = simulate(perturbed_scene(h, tau / 2), t_end, every=2)
     # Measured at h = 0.15: 5.1 % (E_N) and 3.0 % (E_T) of the peak; the scheme is first
     # order in tau and the stiff start keeps tau = 4.9e-3 pre-asymptotic for E_N
-    # (tau/2 against tau/4: 4.3 %), which the README reports.
+    # (tau/2 against tau/4: 4.3 %), which docs/results.md reports.
     for key, bound in (("E_N", 0.06), ("E_T", 0.04)):
         scale = np.max(fine[key])
         difference = np.max(np.abs(coarse[key] - fine[key])) / scale

@@ -52,7 +52,7 @@ def test_volume_error_is_the_second_order_error_of_one_explicit_move():
     """Halving tau divides the largest volume deviation up to t = 0.4 by about four (not
     two: the correction stops it from accumulating over the steps). Measured ratios
     3.2 and 3.8. (Later, at tau = 0.0025 on this h = 0.2 mesh, grid-scale roughness
-    grows and with it the deviation: see the README on tau at fixed h.)"""
+    grows and with it the deviation: see docs/results.md on tau at fixed h.)"""
     coarse = relax("multiplier", tau=0.02, t_end=0.4)[0]
     fine = relax("multiplier", tau=0.01, t_end=0.4)[0]
     finer = relax("multiplier", tau=0.005, t_end=0.4)[0]

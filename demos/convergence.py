@@ -32,7 +32,7 @@ before any run unless --overwrite is given.
 
 Runtime, one process on the development machine (2 cores shared with other jobs),
 measured 2026-12-18: --quick --benchmark killing 4 s, with --work-precision (every
-solver, both presets) 43 s. Full studies (README "Results", the same machine): the
+solver, both presets) 43 s. Full studies (docs/results.md, the same machine): the
 Killing benchmark's five levels to t = 10 took 91 min; the perturbed sphere's four
 levels and a reference level to t = 0.5 spent 7.8 min in their time loops.
 """

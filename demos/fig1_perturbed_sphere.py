@@ -15,7 +15,7 @@ Runtime, one process on the development machine (2 cores shared with other jobs)
 measured 2026-12-18: --quick 5 s; the full run (6,906 vertices, 2,041 steps) 3.9 and 4.5
 min in two runs (232 s, 268 s), the time loop about 115-130 ms a step.
 
-The paper's own preset blows up between t = 2 and 3 (README, "Numerical presets"), and its
+The paper's own preset blows up between t = 2 and 3 (docs/numerics.md, "Numerical presets"), and its
 surface fails the surface checks before that (at t = 0.94 at the paper's h: the normal
 drifts past 20 deg). `--preset paper` runs to t = 2 unless --t-end says otherwise, and
 where the checks stop it the figure shows the energies up to there.

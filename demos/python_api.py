@@ -1,7 +1,7 @@
 """The Python route: a scene built in code, run, read back, stepped by hand and plotted.
 
 1. `fluidsurf.scene_from_dict` validates a scene given as nested dicts (the sections and
-   keys of a scene file, README "Scenes and the command line");
+   keys of a scene file, docs/scenes.md and docs/runs.md);
 2. `fluidsurf.run_scene` runs it to t_end into a run folder (measures.csv, surface.pvd,
    plots, scene.toml, provenance.json, state.npz);
 3. `fluidsurf.load_run` reads that folder back: measures, scene, provenance, frames;

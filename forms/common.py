@@ -4,7 +4,7 @@ The containers hold UFL objects only (dolfinx `Function`s and `Constant`s are UF
 coefficients); the solver creates and fills them, the equation modules read them.
 Nothing here builds a mesh or solves anything.
 
-Sign conventions (README, "What it computes"): outward normal nu, B = -grad_S nu,
+Sign conventions (docs/numerics.md, "What it computes"): outward normal nu, B = -grad_S nu,
 H = tr B (unit sphere: H = -2), K = det B, P = I - nu (x) nu from the P1 vertex normal.
 On the manifold mesh `ufl.grad` of a P1 field is the tangential gradient along the
 flat triangles, i.e. grad_S on S_h; for a vector field its rows are the gradients of
@@ -92,7 +92,7 @@ class Choices:
             -(div_h(V nu), beta): the exact area variation of the moving mesh) or
             "curvature" (-(p H, alpha) and (V H, beta), as printed).
         area_penalty: include (omega_a/A0^2)(A - A0) H in the normal equation (in a
-            monolithic solve the pressure multiplier absorbs it: README, "Numerical
+            monolithic solve the pressure multiplier absorbs it: docs/numerics.md, "Numerical
             presets").
         area_correction: make the constraint restore the initial area,
             int div_h(V nu) = (A0 - A)/tau, so the O(tau^2) area error of each explicit

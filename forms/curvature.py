@@ -8,7 +8,7 @@ sphere H = -2), d_t H = Lap_S V + ||B||^2 V. Weakly:
 
 The normal equation then uses (1/Be)(grad H*, grad alpha) for the -Lap_S H part of the
 Helfrich force, which makes the stiff fourth-order part implicit (a tau Lap_S^2 V
-term on the left), which removes the need for the artificial diffusion D (README,
+term on the left), which removes the need for the artificial diffusion D (docs/numerics.md,
 "Numerical presets": the converged preset runs to t = 40 with D = 0). A spontaneous
 curvature H0 changes nothing here: it is constant, so Lap_S (H - H0) = Lap_S H, and its
 terms -2 H0 K + H0^2 H/2 of the force stay explicit in the normal equation

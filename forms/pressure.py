@@ -15,7 +15,7 @@ O(tau^2) error of the explicit move, which then does not accumulate.
 projection of -tau Lap_S p = -div_S v* + V H. Testing with beta = 1 leaves the
 constraint int V H = 0 (resp. int div_h(V nu) = 0, the exact dA_h/dt of the moving
 mesh): the constant mode of p is its Lagrange multiplier, so p has no null space and
-must not be pinned. Only the discrete-divergence form keeps the mesh area (README,
+must not be pinned. Only the discrete-divergence form keeps the mesh area (docs/numerics.md,
 "Numerical presets").
 
 On a fixed surface (no V unknown) nothing couples to the constant mode of p, which is

@@ -72,7 +72,7 @@ def demo_scene(args, scene_file: pathlib.Path, name: str, quick=QUICK_OVERRIDES,
     """The demo's scene with its preset and size, and its output folder.
 
     The paper preset runs to t = 2 by default: as printed, the scheme blows up between
-    t = 2 and 3 (README, "Numerical presets"). --set overrides come last.
+    t = 2 and 3 (docs/numerics.md, "Numerical presets"). --set overrides come last.
     """
     overrides = [f'numerics.preset="{args.preset}"', *extra]
     t_end = args.t_end or (2.0 if args.preset == "paper" else 10.0)

@@ -88,7 +88,7 @@ class Run:
         directory: the folder.
         name: the folder's name (how `fluidsurf plot` labels the run).
         measures: {column: numpy array} from measures.csv (step, t, E_T, E_N, sigma_S,
-            div_error, ..., div_error_vertex, ...; README "Measures").
+            div_error, ..., div_error_vertex, ...; docs/runs.md, "Measures").
         scene: scene.toml as a dict (the scene as run, every default filled in, the
             numerics resolved).
         provenance: provenance.json as a dict (versions, mesh, status, error, timings).

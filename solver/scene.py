@@ -184,7 +184,7 @@ PRESETS = {
                   area_penalty=True, area_correction=False, normal="evolved", inertia="oseen",
                   mesh_motion="normal", mesh_relaxation_rate=200.0,
                   rigid_mode_projection=False, roughness_control=False, quadrature_degree=4),
-    # Stable to t = 40 and converging in tau and h (see README, "Numerical presets").
+    # Stable to t = 40 and converging in tau and h (docs/numerics.md, "Numerical presets").
     "converged": dict(D=0.0, bending="implicit", viscous="covariant",
                       area_constraint="discrete-divergence", area_penalty=False,
                       area_correction=True, normal="evolved", inertia="oseen",

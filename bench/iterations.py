@@ -14,7 +14,6 @@ one JSON object: the iterations of each step, their median, the problem size, ra
         --set 'solver.petsc_options={fieldsplit_scalars_pc_asm_overlap=8}'
 """
 
-import argparse
 import json
 import statistics
 
@@ -23,15 +22,12 @@ from mpi4py import MPI
 from fluidsurf.solver.cli import quiet_logging
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
-from step_cost import machine
+from step_cost import machine, scene_parser
 
 
 def main():
     quiet_logging()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scene")
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--steps", type=int, default=8)
+    parser = scene_parser(__doc__, steps=8)
     args = parser.parse_args()
     if args.steps < 1:
         parser.error(f"--steps {args.steps}: must be at least 1")

@@ -14,7 +14,6 @@ Variants: normal/evolved (the paper's motion), normal/mesh-fit, ale/evolved,
 ale/mesh-fit.
 """
 
-import argparse
 import json
 import time
 
@@ -25,16 +24,14 @@ from fluidsurf.solver.cli import quiet_logging
 from fluidsurf.solver.run_output import cpu_name
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
+from step_cost import scene_parser
 
 VARIANTS = (("normal", "evolved"), ("normal", "mesh-fit"), ("ale", "evolved"), ("ale", "mesh-fit"))
 
 
 def main():
     quiet_logging()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scene")
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--steps", type=int, default=30)
+    parser = scene_parser(__doc__, steps=30)
     parser.add_argument("--warmup", type=int, default=3)
     args = parser.parse_args()
     comm = MPI.COMM_WORLD

@@ -79,12 +79,18 @@ def machine() -> dict:
     return {"cpu": cpu_name(), "machine": platform.machine()}
 
 
-def main():
-    quiet_logging()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def scene_parser(doc: str, steps: int) -> argparse.ArgumentParser:
+    """The benchmarks' common arguments: a scene, its --set overrides, and --steps."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("scene")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--steps", type=int, default=steps)
+    return parser
+
+
+def main():
+    quiet_logging()
+    parser = scene_parser(__doc__, steps=20)
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--restart", default=None, help="state.npz to start from")
     args = parser.parse_args()

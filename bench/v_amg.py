@@ -28,7 +28,6 @@ a vertex's 3 components by the normal penalty, 60-66 iterations at h = 0.1;
 docs/performance.md, 2026-12-18.)
 """
 
-import argparse
 import json
 import statistics
 
@@ -39,7 +38,7 @@ from petsc4py import PETSc
 from fluidsurf.solver.cli import quiet_logging
 from fluidsurf.solver.scene import load_scene
 from fluidsurf.solver.simulation import Simulation
-from step_cost import machine
+from step_cost import machine, scene_parser
 
 
 def near_null_space(simulation: Simulation, kind: str, block: PETSc.Mat) -> PETSc.NullSpace:
@@ -79,10 +78,7 @@ def near_null_space(simulation: Simulation, kind: str, block: PETSc.Mat) -> PETS
 
 def main():
     quiet_logging()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scene")
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--steps", type=int, default=30)
+    parser = scene_parser(__doc__, steps=30)
     parser.add_argument("--nullspace", default="none",
                         choices=("none", "rigid", "tangent", "killing", "mixed"))
     parser.add_argument("--lag", action="store_true",

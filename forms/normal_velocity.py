@@ -94,13 +94,15 @@ def helfrich_lower_order(H, K, H0):
     return -(H - H0) * (H * (H + H0) / 2 - 2 * K)
 
 
-def helfrich_force(H, K, H0, Be, alpha, dx):
+def helfrich_force(H, K, H0, Be, alpha, dx, laplace_curvature=None):
     """(f, alpha) = (1/Be)(grad H, grad alpha) + (1/Be)(h(H, K, H0), alpha), explicit in H.
 
     Minus the directional derivative of E = 1/(2 Be) int (H - H0)^2 dA along the normal
     velocity alpha (module docstring); alpha may be a test function or a Function.
+    `laplace_curvature`, if given, is the H of the -Lap_S H part (the last solve's H*).
     """
-    return (1 / Be * ufl.inner(ufl.grad(H), ufl.grad(alpha)) * dx
+    gradient_curvature = H if laplace_curvature is None else laplace_curvature
+    return (1 / Be * ufl.inner(ufl.grad(gradient_curvature), ufl.grad(alpha)) * dx
             + 1 / Be * helfrich_lower_order(H, K, H0) * alpha * dx)
 
 
@@ -177,8 +179,7 @@ def energy_force(alpha, geometry: GeometryCoefficients, parameters: Parameters,
     H, K, H0, Be = geometry.mean_curvature, geometry.gauss_curvature, parameters.H0, parameters.Be
     terms = []
     if choices.bending != "none":
-        terms.append(1 / Be * ufl.inner(ufl.grad(curvature), ufl.grad(alpha)) * dx
-                     + 1 / Be * helfrich_lower_order(H, K, H0) * alpha * dx)
+        terms.append(helfrich_force(H, K, H0, Be, alpha, dx, laplace_curvature=curvature))
     if choices.area_penalty:
         terms.append(area_penalty_force(geometry, parameters, alpha, dx))
     if tension is not None:  # the multiplier's force in normal_velocity_row, at p = tension

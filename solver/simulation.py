@@ -596,8 +596,7 @@ class Simulation:
         """The grid-scale part of the triangulation's curvature vector, Lap_S X minus its
         ring average per component (n_local, 3), which the recovered H does not see."""
         vector = self.geometry.position_curvature_vector()
-        return vector - np.column_stack([self.geometry.ring_average(vector[:, k])
-                                         for k in range(3)])
+        return vector - self.geometry.ring_average(vector)
 
     def _tangential_mesh_velocity(self, tau: float) -> np.ndarray:
         """w on S^(m-1) (n_local, 3): the prescribed sliding, or the slide of least

@@ -119,6 +119,7 @@ class VertexGeometry:
         """Recompute the lumped vertex masses after the mesh moved (and forget its
         vertex normals)."""
         self._angle_normals = None
+        self._position_curvature = None
         self.mass[:] = self._vertex_sum(
             self._sum_scalar, lambda out: geometry.accumulate_lumped_mass(
                 self.x, self.owned_cells, out))
@@ -221,22 +222,28 @@ class VertexGeometry:
 
     def ring_average(self, values: np.ndarray) -> np.ndarray:
         """The area-weighted average over each vertex's triangles of the triangle means of
-        a vertex field, (n_local,): a low-pass that keeps smooth fields to about O(h^2)
-        (L2 orders 1.8 and 1.7 on gmsh spheres, tests/test_roughness.py) and removes the
-        grid-scale part."""
+        a vertex field, (n_local,) or (n_local, 3) per component: a low-pass that keeps
+        smooth fields to about O(h^2) (L2 orders 1.8 and 1.7 on gmsh spheres,
+        tests/test_roughness.py) and removes the grid-scale part."""
         values = np.asarray(values, dtype=np.float64)
+        columns = values.reshape(len(values), -1)
         x, cells = self.x, self.owned_cells
 
         def accumulate(out):
+            out = out.reshape(len(out), -1)
             corners = [x[cells[:, k]] for k in range(3)]
             area = 0.5 * np.linalg.norm(np.cross(corners[1] - corners[0],
                                                  corners[2] - corners[0]), axis=1)
-            weighted_mean = values[cells].mean(axis=1) * area / 3.0
-            out += np.bincount(cells.ravel(), weights=np.repeat(weighted_mean, 3),
-                               minlength=len(out))
+            weighted_mean = columns[cells].mean(axis=1) * (area / 3.0)[:, None]
+            flat = cells.ravel()
+            for column in range(columns.shape[1]):
+                out[:, column] += np.bincount(flat, minlength=len(out),
+                                              weights=np.repeat(weighted_mean[:, column], 3))
 
         # sum_T |T|/3 mean_T(f) over the vertex's triangles, divided by its lumped mass
-        return self._vertex_sum(self._sum_scalar, accumulate) / self.mass
+        vector = self._sum_scalar if columns.shape[1] == 1 else self._sum_vector
+        average = self._vertex_sum(vector, accumulate).reshape(len(values), -1)
+        return (average / self.mass[:, None]).reshape(values.shape)
 
     def position_curvature_vector(self) -> np.ndarray:
         """The mean-curvature vector of the triangulation itself, H nu = Lap_S X, at the
@@ -248,8 +255,11 @@ class VertexGeometry:
         the grid scale; this one does (it grows with the roughness like its second
         difference), so the two parting measures how rough the surface has become.
         Pointwise it is only O(1) accurate on an irregular mesh (a few per cent in L2 on
-        gmsh's meshes).
+        gmsh's meshes). Kept until the mesh moves (the checks and roughness_control both
+        ask for it on the same mesh); the array returned is read-only.
         """
+        if self._position_curvature is not None:
+            return self._position_curvature
         x, cells = self.x, self.owned_cells
 
         def accumulate(out):
@@ -268,7 +278,10 @@ class VertexGeometry:
                 out[:, component] += np.bincount(flat, weights=rows[:, :, component].ravel(),
                                                  minlength=len(out))
 
-        return self._vertex_sum(self._sum_vector, accumulate) / self.mass[:, None]
+        self._position_curvature = (self._vertex_sum(self._sum_vector, accumulate)
+                                    / self.mass[:, None])
+        self._position_curvature.flags.writeable = False
+        return self._position_curvature
 
     def fitted_normals(self, passes: int = 2) -> np.ndarray:
         """Vertex normals from a quadric fit over each vertex's 1-ring, O(h^2) accurate.

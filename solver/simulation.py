@@ -118,21 +118,15 @@ class Simulation:
         cell loop (solver/cell_assembly.py; in parallel through PETSc's COO assembly);
         False uses dolfinx's block assembly and a copy (the two agree to rounding,
         tests/test_cell_assembly.py).
-    rigid_mode_projection: remove the rigid-mode part of the energies' and multipliers'
-        normal forces each step (_remove_rigid_modes); None: the scene's [numerics]
-        rigid_mode_projection.
     """
 
     def __init__(self, scene: Scene, comm: MPI.Comm = MPI.COMM_WORLD,
-                 surface: Surface | None = None, cell_assembly: bool = True,
-                 rigid_mode_projection: bool | None = None):
+                 surface: Surface | None = None, cell_assembly: bool = True):
         self.scene = scene
         self.comm = comm
         self.cell_assembly = cell_assembly
         self.numerics = scene.resolved_numerics()
-        self.rigid_mode_projection = bool(self.numerics["rigid_mode_projection"]
-                                          if rigid_mode_projection is None
-                                          else rigid_mode_projection)
+        self.rigid_mode_projection = bool(self.numerics["rigid_mode_projection"])
         self.surface = surface or create_surface(scene.surface, comm)
         self.geometry = self.surface.vertex_geometry
         mesh = self.mesh = self.surface.mesh

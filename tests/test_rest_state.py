@@ -34,8 +34,10 @@ def linear_momentum(simulation) -> float:
 
 def run(scene_data: dict, projection: bool, marks, tau: float = 0.02) -> dict:
     """{t: E_N + E_T, |L|, |P|} at the marks, and the largest |P| over the run."""
-    scene = scene_from_dict({**scene_data, "time": {"tau": tau, "t_end": max(marks)}})
-    simulation = Simulation(scene, MPI.COMM_SELF, rigid_mode_projection=projection)
+    numerics = {**scene_data.get("numerics", {}), "rigid_mode_projection": projection}
+    scene = scene_from_dict({**scene_data, "numerics": numerics,
+                             "time": {"tau": tau, "t_end": max(marks)}})
+    simulation = Simulation(scene, MPI.COMM_SELF)
     at_step = {round(mark / tau): mark for mark in marks}
     rows, largest = {}, 0.0
     for step in range(1, max(at_step) + 1):
@@ -108,9 +110,10 @@ def test_the_projected_force_has_no_net_force_or_torque(surface, model, numerics
     """After a few steps (H*, p and lambda non-zero, the normals off the mesh's), the
     correction added to the V row makes the net force and torque of the projected normal
     force vanish to round-off, and touches no other row."""
-    scene = scene_from_dict({"surface": surface, "model": model, "numerics": numerics,
+    scene = scene_from_dict({"surface": surface, "model": model,
+                             "numerics": {**numerics, "rigid_mode_projection": True},
                              "time": {"tau": 0.01}})
-    simulation = Simulation(scene, MPI.COMM_SELF, rigid_mode_projection=True)
+    simulation = Simulation(scene, MPI.COMM_SELF)
     for _ in range(5):
         simulation.step()
     simulation._assemble()

@@ -1,8 +1,9 @@
 # fluidsurf: set-up, build, demo and tests on Debian 12.
 #
 #   make demo    install what is missing, build what is stale, run the default demo
-#   make test    the same, then lint (flake8), the C++ (ctest) and Python (pytest) suites
-#   make lint    flake8 on the Python sources (settings in .flake8)
+#   make test    the same, then lint, the C++ (ctest) and Python (pytest) suites
+#   make lint    flake8 on the Python sources (settings in .flake8), clang-format --dry-run on
+#                geometry_cpp's C++ (settings in .clang-format)
 #
 # Debian packages are installed with apt-get (as root, or through sudo). The project
 # lives in a venv of /usr/bin/python3 that sees the Debian packages (.venv); pip builds
@@ -21,9 +22,11 @@ APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-h5py \
 	python3-matplotlib python3-scipy python3-pytest python3-venv python3-pip \
 	python3-setuptools python3-wheel python3-pybind11 pybind11-dev libeigen3-dev \
 	libgtest-dev libcgal-dev cmake g++ make openmpi-bin git libopenblas0-pthread libmetis5 \
-	python3-vtk9 python3-flake8
+	python3-vtk9 python3-flake8 clang-format
 
 CPP_SOURCES := CMakeLists.txt $(shell find geometry_cpp -type f 2>/dev/null)
+# What clang-format formats and `make lint` checks.
+CPP_FORMATTED := $(shell find geometry_cpp -type f \( -name '*.h' -o -name '*.cpp' \) 2>/dev/null | sort)
 
 # Sections of the test suite: run one with `make test PYTEST_ARGS="-k curvature"`.
 PYTEST_ARGS ?=
@@ -38,6 +41,7 @@ test: install lint cpp-test pytest
 
 lint: deps
 	$(PYTHON_SYSTEM) -m flake8
+	clang-format --dry-run --Werror $(CPP_FORMATTED)
 
 deps:
 	@missing=$$(for p in $(APT_PACKAGES); do \

@@ -44,7 +44,8 @@ void add_cell_matrices(const std::vector<CellBlock>& blocks,
     Eigen::Index width = 0;
     for (std::size_t w = 0; w < block.coefficients.size(); ++w) {
       const NodalCoefficient& coefficient = block.coefficients[w];
-      if (coefficient.block_size <= 0 || coefficient.values.size() < coefficient.block_size * dofs) {
+      if (coefficient.block_size <= 0 ||
+          coefficient.values.size() < coefficient.block_size * dofs) {
         os << "coefficient " << w << ": block size " << coefficient.block_size << " and "
            << coefficient.values.size() << " values do not cover the " << dofs << " dofs";
         throw std::invalid_argument(os.str());

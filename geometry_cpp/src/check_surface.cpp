@@ -10,8 +10,8 @@
 #include <array>
 #include <cmath>
 #include <numeric>
-#include <utility>
 #include <sstream>
+#include <utility>
 #include <vector>
 
 namespace fluidsurf {
@@ -67,9 +67,9 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
       const std::int64_t v = cells(c, k);
       if (v < 0 || v >= nv) {
         std::ostringstream os;
-        os << "cell " << c << " = (" << cells(c, 0) << ", " << cells(c, 1) << ", "
-           << cells(c, 2) << ") has vertex index " << v << " at position " << k
-           << "; allowed range is [0, " << nv - 1 << "] (" << nv << " vertices)";
+        os << "cell " << c << " = (" << cells(c, 0) << ", " << cells(c, 1) << ", " << cells(c, 2)
+           << ") has vertex index " << v << " at position " << k << "; allowed range is [0, "
+           << nv - 1 << "] (" << nv << " vertices)";
         return failed(s, "index_out_of_range", os.str());
       }
     }
@@ -112,11 +112,10 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
     }
     const Eigen::Vector3d p0 = x.row(a), p1 = x.row(b), p2 = x.row(d);
     const double area = 0.5 * (p1 - p0).cross(p2 - p0).norm();
-    const double lmax2 = std::max({(p1 - p0).squaredNorm(), (p2 - p1).squaredNorm(),
-                                   (p0 - p2).squaredNorm()});
+    const double lmax2 =
+        std::max({(p1 - p0).squaredNorm(), (p2 - p1).squaredNorm(), (p0 - p2).squaredNorm()});
     if (!(area > 1e-12 * lmax2)) {
-      os << " has area " << area << " <= 1e-12 * (longest edge " << std::sqrt(lmax2)
-         << ")^2";
+      os << " has area " << area << " <= 1e-12 * (longest edge " << std::sqrt(lmax2) << ")^2";
       return failed(s, "degenerate_triangle", os.str());
     }
   }
@@ -138,9 +137,9 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
       const std::int64_t i = order[r - 1], j = order[r];
       if (sorted[i] == sorted[j]) {
         std::ostringstream os;
-        os << "cells " << i << " = (" << cells(i, 0) << ", " << cells(i, 1) << ", "
-           << cells(i, 2) << ") and " << j << " = (" << cells(j, 0) << ", " << cells(j, 1)
-           << ", " << cells(j, 2) << ") have the same vertices";
+        os << "cells " << i << " = (" << cells(i, 0) << ", " << cells(i, 1) << ", " << cells(i, 2)
+           << ") and " << j << " = (" << cells(j, 0) << ", " << cells(j, 1) << ", " << cells(j, 2)
+           << ") have the same vertices";
         return failed(s, "duplicate_triangle", os.str());
       }
     }
@@ -187,9 +186,8 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
     if (n_boundary > 0) {
       const std::int64_t h = hs[start[first]];
       std::ostringstream os;
-      os << "edge (" << key(h).first << ", " << key(h).second << ") is used only by cell "
-         << h / 3 << "; the surface has " << n_boundary << " boundary edge"
-         << (n_boundary == 1 ? "" : "s");
+      os << "edge (" << key(h).first << ", " << key(h).second << ") is used only by cell " << h / 3
+         << "; the surface has " << n_boundary << " boundary edge" << (n_boundary == 1 ? "" : "s");
       return failed(s, "open_surface", os.str());
     }
   }
@@ -213,8 +211,8 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
     const std::int64_t h0 = hs[start[e]], h1 = hs[start[e] + 1];
     if (tail(h0) == tail(h1)) {
       std::ostringstream os;
-      os << "cells " << h0 / 3 << " and " << h1 / 3 << " both traverse edge (" << tail(h0)
-         << " -> " << head(h0) << ") in the same direction";
+      os << "cells " << h0 / 3 << " and " << h1 / 3 << " both traverse edge (" << tail(h0) << " -> "
+         << head(h0) << ") in the same direction";
       return failed(s, "inconsistent_orientation", os.str());
     }
     twin[h0] = h1;
@@ -255,8 +253,7 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
   s.euler_characteristic = s.n_vertices_used - s.n_edges + nc;
   double volume = 0.0;
   for (std::int64_t c = 0; c < nc; ++c) {
-    const Eigen::Vector3d p0 = x.row(cells(c, 0)), p1 = x.row(cells(c, 1)),
-                          p2 = x.row(cells(c, 2));
+    const Eigen::Vector3d p0 = x.row(cells(c, 0)), p1 = x.row(cells(c, 1)), p2 = x.row(cells(c, 2));
     volume += p0.dot(p1.cross(p2)) / 6.0;
   }
   s.signed_volume = volume;
@@ -264,10 +261,10 @@ SurfaceCheck check_surface(const Eigen::Ref<const RowMatrixX3d>& x,
   s.ok = true;
   s.problem.clear();
   std::ostringstream os;
-  os << "closed oriented surface: " << s.n_vertices_used << " vertices, " << s.n_edges
-     << " edges, " << nc << " cells, Euler characteristic " << s.euler_characteristic << ", "
-     << components << " component" << (components == 1 ? "" : "s") << ", signed volume "
-     << volume << (s.inward ? " (inward-oriented)" : "");
+  os << "closed oriented surface: " << s.n_vertices_used << " vertices, " << s.n_edges << " edges, "
+     << nc << " cells, Euler characteristic " << s.euler_characteristic << ", " << components
+     << " component" << (components == 1 ? "" : "s") << ", signed volume " << volume
+     << (s.inward ? " (inward-oriented)" : "");
   s.message = os.str();
   return s;
 }

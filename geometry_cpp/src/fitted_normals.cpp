@@ -59,7 +59,7 @@ bool solve_equilibrated(const Eigen::Matrix<double, N, N>& m, const Eigen::Matri
     const double t = l_inverse.squaredNorm();  // trace(a^-1)
     if (std::isfinite(t) && t > 0.0) {
       if (N / t < 0.5 * kQuadricFitRcond) return false;  // lambda_min / lambda_max <= N / t
-      if (1.0 / (N * t) > 2.0 * kQuadricFitRcond) {        // ... >= 1 / (N t)
+      if (1.0 / (N * t) > 2.0 * kQuadricFitRcond) {      // ... >= 1 / (N t)
         const Vec out = s.cwiseProduct(llt.solve(s.cwiseProduct(r)));
         if (!out.allFinite()) return false;
         c = out;
@@ -87,9 +87,8 @@ void quadric_fit_frame(const Eigen::Vector3d& provisional_normal, Eigen::Vector3
   const double norm = provisional_normal.norm();
   if (!(norm > 0.0) || !std::isfinite(norm)) {
     std::ostringstream os;
-    os << "provisional normal (" << provisional_normal[0] << ", " << provisional_normal[1]
-       << ", " << provisional_normal[2] << ") has norm " << norm
-       << " and cannot be normalised";
+    os << "provisional normal (" << provisional_normal[0] << ", " << provisional_normal[1] << ", "
+       << provisional_normal[2] << ") has norm " << norm << " and cannot be normalised";
     fail(os.str());
   }
   n = provisional_normal / norm;

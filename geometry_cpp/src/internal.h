@@ -24,8 +24,7 @@ inline void require_rows(Eigen::Index rows, Eigen::Index expected, const char* n
                          const char* shape) {
   if (rows != expected) {
     std::ostringstream os;
-    os << name << " must have shape " << shape << " with " << expected << " rows, got "
-       << rows;
+    os << name << " must have shape " << shape << " with " << expected << " rows, got " << rows;
     fail(os.str());
   }
 }
@@ -38,8 +37,7 @@ inline void require_valid_cells(const Eigen::Ref<const RowMatrixX3i>& cells,
       const std::int32_t v = cells(c, k);
       if (v < 0 || v >= n_vertices) {
         std::ostringstream os;
-        os << "cells[" << c << ", " << k << "] = " << v << " is outside [0, " << n_vertices
-           << ")";
+        os << "cells[" << c << ", " << k << "] = " << v << " is outside [0, " << n_vertices << ")";
         fail(os.str());
       }
     }

@@ -32,8 +32,8 @@ void require_normalisable(const Eigen::RowVector3d& row, Eigen::Index i) {
   const double norm = row.norm();
   if (!(norm > 0.0) || !std::isfinite(norm)) {
     std::ostringstream os;
-    os << "row " << i << " = (" << row[0] << ", " << row[1] << ", " << row[2]
-       << ") has norm " << norm << " and cannot be normalised";
+    os << "row " << i << " = (" << row[0] << ", " << row[1] << ", " << row[2] << ") has norm "
+       << norm << " and cannot be normalised";
     fail(os.str());
   }
 }
@@ -62,9 +62,7 @@ bool basis_gradients(const Tri& t, Vec3 grad[3], double& area) {
   return true;
 }
 
-double triangle_area(const Tri& t) {
-  return 0.5 * (t.p[1] - t.p[0]).cross(t.p[2] - t.p[0]).norm();
-}
+double triangle_area(const Tri& t) { return 0.5 * (t.p[1] - t.p[0]).cross(t.p[2] - t.p[0]).norm(); }
 
 double quality_of(const Tri& t) {
   const double s = (t.p[1] - t.p[0]).squaredNorm() + (t.p[2] - t.p[1]).squaredNorm() +
@@ -202,8 +200,7 @@ void accumulate_lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
 
 void accumulate_scalar_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
                                 const Eigen::Ref<const RowMatrixX3i>& cells,
-                                const Eigen::Ref<const VectorXd>& f,
-                                Eigen::Ref<RowMatrixX3d> out) {
+                                const Eigen::Ref<const VectorXd>& f, Eigen::Ref<RowMatrixX3d> out) {
   require_rows(f.size(), x.rows(), "f", "(n_vertices,)");
   require_rows(out.rows(), x.rows(), "out", "(n_vertices, 3)");
   require_valid_cells(cells, x.rows());
@@ -231,8 +228,7 @@ void accumulate_vector_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
     double area = 0.0;
     if (!basis_gradients(corners(x, cells, c), grad, area)) continue;
     RowMat3 g = RowMat3::Zero();  // g(i, j) = sum_k field_k,i * dphi_k/dx_j
-    for (int k = 0; k < 3; ++k)
-      g += field.row(cells(c, k)).transpose() * grad[k].transpose();
+    for (int k = 0; k < 3; ++k) g += field.row(cells(c, k)).transpose() * grad[k].transpose();
     g *= area / 3.0;
     const Eigen::Map<const Eigen::Matrix<double, 1, 9>> flat(g.data());
     for (int k = 0; k < 3; ++k) out.row(cells(c, k)) += flat;

@@ -117,9 +117,8 @@ SelfIntersections self_intersections(const Eigen::Ref<const RowMatrixX3d>& x,
   cell_of_face.reserve(static_cast<std::size_t>(nc));
   for (Eigen::Index c = 0; c < nc; ++c) {
     const std::int32_t a = cells(c, 0), b = cells(c, 1), d = cells(c, 2);
-    const Face f = (a == b || b == d || a == d)
-                       ? CgalMesh::null_face()
-                       : mesh.add_face(vertex[a], vertex[b], vertex[d]);
+    const Face f = (a == b || b == d || a == d) ? CgalMesh::null_face()
+                                                : mesh.add_face(vertex[a], vertex[b], vertex[d]);
     if (f == CgalMesh::null_face()) {
       std::ostringstream os;
       os << "cell " << c << " = (" << a << ", " << b << ", " << d

@@ -63,12 +63,13 @@ struct ConvergenceStudy {
   /// Prints level l >= 1 (study levels start at 2): every error and its observed order;
   /// normal_error names the normal error measured.
   void print(const char* surface, const char* normal_error, std::size_t l) const {
-    std::printf("%s level %zu->%zu h %.4f: fitted %s %.3e (order %.2f), angle %.3e "
-                "(order %.2f); H max %.3e (order %.2f), H mean sq %.3e (order %.2f), "
-                "K max %.3e (order %.2f)\n",
-                surface, l + 1, l + 2, edge[l], normal_error, fit_err[l], order(fit_err, l),
-                angle_err[l], order(angle_err, l), h_max[l], order(h_max, l), h_ms[l],
-                order(h_ms, l), k_max[l], order(k_max, l));
+    std::printf(
+        "%s level %zu->%zu h %.4f: fitted %s %.3e (order %.2f), angle %.3e "
+        "(order %.2f); H max %.3e (order %.2f), H mean sq %.3e (order %.2f), "
+        "K max %.3e (order %.2f)\n",
+        surface, l + 1, l + 2, edge[l], normal_error, fit_err[l], order(fit_err, l), angle_err[l],
+        order(angle_err, l), h_max[l], order(h_max, l), h_ms[l], order(h_ms, l), k_max[l],
+        order(k_max, l));
   }
 };
 
@@ -137,7 +138,7 @@ Pillow pillow(int n) {
 
 TEST(FittedNormals, FrameIsOrthonormalRightHandedAndDeterministic) {
   for (const Eigen::Vector3d& v : {Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(1, 1, 1),
-                                  Eigen::Vector3d(-0.3, 0.9, -0.1), Eigen::Vector3d(1, 0, 0)}) {
+                                   Eigen::Vector3d(-0.3, 0.9, -0.1), Eigen::Vector3d(1, 0, 0)}) {
     Eigen::Vector3d t1, t2, n;
     quadric_fit_frame(v, t1, t2, n);
     EXPECT_LT((n - v.normalized()).norm(), 1e-15);
@@ -277,9 +278,9 @@ TEST(FittedNormals, LowValenceFallsBackToPlaneFit) {
       EXPECT_LT((n.row(i) - t.x.row(i).normalized()).norm(), 1e-12) << "passes " << passes;
   }
   // Octahedron (valence 4): rank 4 < 5, plane fallback, exact by symmetry too.
-  const Mesh o = make_mesh({{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
-                           {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
-                            {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
+  const Mesh o = make_mesh(
+      {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
+      {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
   ASSERT_TRUE(check_surface(o.x, o.cells).ok);
   const RowMatrixX3d no = fitted_vertex_normals(o.x, o.cells);
   EXPECT_LT(max_row_error(no, o.x), 1e-12);
@@ -312,7 +313,8 @@ TEST(FittedNormals, MomentLayoutAndPartitionIndependence) {
   accumulate_quadric_fit(m.x, c1, prov, split);
   EXPECT_LT((split - full).cwiseAbs().maxCoeff(), 1e-15);
   EXPECT_LT(max_row_error(fitted_normals_from_moments(prov, split),
-                          fitted_normals_from_moments(prov, full)), 1e-13);
+                          fitted_normals_from_moments(prov, full)),
+            1e-13);
   // Brute-force moments of vertex 0: every cell containing it, both other vertices.
   Eigen::Vector3d t1, t2, n;
   quadric_fit_frame(prov.row(0).transpose(), t1, t2, n);
@@ -357,14 +359,14 @@ TEST(FittedNormals, CholeskyDecidesAllButTheSystemsNearTheThreshold) {
       for (int b = a; b < 5; ++b) mm(a, b) = mm(b, a) = moments(i, col++);
     for (int a = 0; a < 5; ++a) rr[a] = moments(i, 15 + a);
     const Eigen::Matrix<double, 5, 1> s = mm.diagonal().cwiseSqrt().cwiseInverse();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> eig(
-        s.asDiagonal() * mm * s.asDiagonal());
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 5, 5>> eig(s.asDiagonal() * mm *
+                                                                         s.asDiagonal());
     ASSERT_GT(eig.eigenvalues()[0], kQuadricFitRcond * eig.eigenvalues()[4]);
-    const Eigen::Matrix<double, 5, 1> c =
-        s.cwiseProduct(eig.eigenvectors() * ((eig.eigenvectors().transpose() * s.cwiseProduct(rr))
-                                                 .cwiseQuotient(eig.eigenvalues())));
-    err = std::max(err, (fitted.row(i).transpose() - (n - c[3] * t1 - c[4] * t2).normalized())
-                            .norm());
+    const Eigen::Matrix<double, 5, 1> c = s.cwiseProduct(
+        eig.eigenvectors() *
+        ((eig.eigenvectors().transpose() * s.cwiseProduct(rr)).cwiseQuotient(eig.eigenvalues())));
+    err = std::max(err,
+                   (fitted.row(i).transpose() - (n - c[3] * t1 - c[4] * t2).normalized()).norm());
   }
   EXPECT_LT(err, 1e-13);
   // Equilibrated systems diag(1, 1, 1, [[1, g], [g, 1]]) with lambda_min / lambda_max =
@@ -384,7 +386,7 @@ TEST(FittedNormals, CholeskyDecidesAllButTheSystemsNearTheThreshold) {
   Eigen::Index near_eigen = -1;
   const RowMatrixX3d decided = fitted_normals_from_moments(up, near, &near_eigen);
   EXPECT_EQ(near_eigen, 3);
-  EXPECT_GT((decided.row(0) - up.row(0)).norm(), 0.1);  // accepted: a slope
+  EXPECT_GT((decided.row(0) - up.row(0)).norm(), 0.1);    // accepted: a slope
   EXPECT_LT((decided.row(1) - up.row(1)).norm(), 1e-15);  // refused twice: the frame normal
 }
 

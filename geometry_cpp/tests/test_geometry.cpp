@@ -84,10 +84,10 @@ TEST(Curvature, IcosphereConvergesAtSecondOrder) {
     const double order_h = std::log(h_err[l - 1] / h_err[l]) / rate;
     const double order_k = std::log(k_err[l - 1] / k_err[l]) / rate;
     const double order_bb = std::log(bb_err[l - 1] / bb_err[l]) / rate;
-    std::printf("level %zu->%zu: max|H+2| %.3e -> %.3e (order %.3f), max|K-1| %.3e -> %.3e "
-                "(order %.3f), ||B||^2 order %.3f\n",
-                l + 1, l + 2, h_err[l - 1], h_err[l], order_h, k_err[l - 1], k_err[l], order_k,
-                order_bb);
+    std::printf(
+        "level %zu->%zu: max|H+2| %.3e -> %.3e (order %.3f), max|K-1| %.3e -> %.3e "
+        "(order %.3f), ||B||^2 order %.3f\n",
+        l + 1, l + 2, h_err[l - 1], h_err[l], order_h, k_err[l - 1], k_err[l], order_k, order_bb);
     EXPECT_GT(order_h, 1.7);
     EXPECT_GT(order_k, 1.7);
     EXPECT_GT(order_bb, 1.7);
@@ -168,8 +168,7 @@ TEST(Motion, ConstantNormalVelocityGrowsSphere) {
   m.x *= R;
   const VectorXd v = VectorXd::Constant(m.x.rows(), V);
   move_vertices_inplace(m.x, v, nu, tau);
-  for (Eigen::Index i = 0; i < m.x.rows(); ++i)
-    EXPECT_NEAR(m.x.row(i).norm(), R + tau * V, 1e-14);
+  for (Eigen::Index i = 0; i < m.x.rows(); ++i) EXPECT_NEAR(m.x.row(i).norm(), R + tau * V, 1e-14);
 }
 
 TEST(Normals, UpdateWithZeroGradientKeepsUnitNormals) {
@@ -343,8 +342,7 @@ TEST(CheckSurface, DegenerateTriangle) {
   tris[1] = {0, 3, 3};
   expect_problem(with_cells(t, tris), "degenerate_triangle", "cell 1");
   // Collinear vertices.
-  const Mesh c = make_mesh({{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {0, 1, 0}},
-                           {{0, 1, 3}, {0, 2, 1}});
+  const Mesh c = make_mesh({{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {0, 1, 0}}, {{0, 1, 3}, {0, 2, 1}});
   expect_problem(c, "degenerate_triangle", "cell 1");
 }
 
@@ -366,9 +364,9 @@ TEST(CheckSurface, OpenSurface) {
 TEST(CheckSurface, NonManifoldEdge) {
   // Two tetrahedra a b p q and a b q r glued on face a b q, keeping that face once:
   // edge (0, 1) = a b lies in three cells, no edge is open.
-  const Mesh m = make_mesh({{0, 0, 0}, {1, 0, 0}, {0.5, 1, 0}, {0.5, 0.3, 1}, {0.5, -1, 0}},
-                           {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3},
-                            {0, 1, 4}, {0, 3, 4}, {1, 3, 4}});
+  const Mesh m =
+      make_mesh({{0, 0, 0}, {1, 0, 0}, {0.5, 1, 0}, {0.5, 0.3, 1}, {0.5, -1, 0}},
+                {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}, {0, 1, 4}, {0, 3, 4}, {1, 3, 4}});
   expect_problem(m, "non_manifold_edge", "edge (0, 1) is shared by 3 cells");
   // Two closed tetrahedra sharing an edge: four cells on it.
   const Mesh t = tetrahedron();

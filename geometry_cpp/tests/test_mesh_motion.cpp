@@ -22,8 +22,8 @@ RowMatrixX3d tangential_field(const RowMatrixX3d& x) {
   for (Eigen::Index i = 0; i < x.rows(); ++i) {
     const Eigen::Vector3d p = x.row(i).transpose();
     const Eigen::Vector3d n = p.normalized();
-    Eigen::Vector3d v = Eigen::Vector3d(-p.y(), p.x(), 0.0) * (1.0 + p.z()) +
-                        Eigen::Vector3d(0.3, -0.2, 0.5);
+    Eigen::Vector3d v =
+        Eigen::Vector3d(-p.y(), p.x(), 0.0) * (1.0 + p.z()) + Eigen::Vector3d(0.3, -0.2, 0.5);
     v -= v.dot(n) * n;
     w.row(i) = v.transpose();
   }
@@ -114,8 +114,7 @@ TEST(MeshMotion, TangentFramesAreRightHandedAndOrthonormal) {
 
 TEST(MeshMotion, ElementSystemsAreSymmetricAndTheShapeTermIsTheEquilateralStiffness) {
   const Mesh m = icosphere(1);
-  const RowMatrixX6d frames =
-      tangent_frames(vertex_normals(m.x, m.cells, NormalWeighting::angle));
+  const RowMatrixX6d frames = tangent_frames(vertex_normals(m.x, m.cells, NormalWeighting::angle));
   RowMatrixX36d conformal(m.cells.rows(), 36), both(m.cells.rows(), 36);
   RowMatrixX6d rhs_conformal(m.cells.rows(), 6), rhs_both(m.cells.rows(), 6);
   tangential_motion_element_systems(m.x, m.cells, frames, m.x, 0.0, conformal, rhs_conformal);

@@ -10,8 +10,8 @@
 namespace {
 
 using fluidsurf::RowMatrixX3i;
-using fluidsurf::SelfIntersections;
 using fluidsurf::self_intersections;
+using fluidsurf::SelfIntersections;
 using fluidsurf_test::icosphere;
 using fluidsurf_test::make_mesh;
 using fluidsurf_test::Mesh;
@@ -19,9 +19,9 @@ using fluidsurf_test::tetrahedron;
 
 /// Regular octahedron with vertices +-e_k, outward-oriented.
 Mesh octahedron() {
-  return make_mesh({{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
-                   {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4},
-                    {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
+  return make_mesh(
+      {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}},
+      {{0, 2, 4}, {2, 1, 4}, {1, 3, 4}, {3, 0, 4}, {2, 0, 5}, {1, 2, 5}, {3, 1, 5}, {0, 3, 5}});
 }
 
 /// a and b in one mesh (b shifted by `shift`, its vertices numbered after a's).

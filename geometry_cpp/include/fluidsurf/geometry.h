@@ -181,8 +181,7 @@ void tangential_motion_element_systems(const Eigen::Ref<const RowMatrixX3d>& x,
 /// @param[in] cells  shape (n_cells, 3), int32, row-major (the cells to accumulate).
 /// @param[in,out] mass  shape (n_vertices,).
 void accumulate_lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
-                            const Eigen::Ref<const RowMatrixX3i>& cells,
-                            Eigen::Ref<VectorXd> mass);
+                            const Eigen::Ref<const RowMatrixX3i>& cells, Eigen::Ref<VectorXd> mass);
 
 /// Scalar gradient: adds (|T| / 3) * grad_T f to out_k for each vertex k of each cell T,
 /// where grad_T f = sum_k f_k grad_T phi_k is the constant tangential gradient of the P1
@@ -196,8 +195,7 @@ void accumulate_lumped_mass(const Eigen::Ref<const RowMatrixX3d>& x,
 /// @param[in,out] out  shape (n_vertices, 3), row-major.
 void accumulate_scalar_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
                                 const Eigen::Ref<const RowMatrixX3i>& cells,
-                                const Eigen::Ref<const VectorXd>& f,
-                                Eigen::Ref<RowMatrixX3d> out);
+                                const Eigen::Ref<const VectorXd>& f, Eigen::Ref<RowMatrixX3d> out);
 
 /// Vector gradient: adds (|T| / 3) * G_T to out_k for each vertex k of each cell T, where
 /// G_T(i, j) = d field_i / d x_j along T (row i = grad_T of component i), stored at
@@ -361,8 +359,7 @@ RowMatrixX3d recover_scalar_gradient(const Eigen::Ref<const RowMatrixX3d>& x,
 /// Unit vertex normals (weighted sum of unit cell normals, normalised), shape (n_vertices, 3).
 /// @throws std::invalid_argument if a vertex has a zero normal sum (e.g. unreferenced).
 RowMatrixX3d vertex_normals(const Eigen::Ref<const RowMatrixX3d>& x,
-                            const Eigen::Ref<const RowMatrixX3i>& cells,
-                            NormalWeighting weighting);
+                            const Eigen::Ref<const RowMatrixX3i>& cells, NormalWeighting weighting);
 
 /// Fitted vertex normals on a serial mesh: starts from the angle-weighted vertex_normals,
 /// then `passes` times accumulate_quadric_fit over all cells + fitted_normals_from_moments,
@@ -421,10 +418,10 @@ struct SurfaceCheck {
   std::int64_t n_unreferenced_vertices = 0;  ///< n_vertices - n_vertices_used
   std::int64_t n_edges = 0;                  ///< distinct undirected edges
   std::int64_t n_cells = 0;
-  std::int64_t euler_characteristic = 0;     ///< V_used - E + F
-  std::int64_t n_components = 0;             ///< edge-connected components of cells
-  double signed_volume = 0.0;                ///< sum x0 . (x1 x x2) / 6
-  bool inward = false;                       ///< signed_volume < 0
+  std::int64_t euler_characteristic = 0;  ///< V_used - E + F
+  std::int64_t n_components = 0;          ///< edge-connected components of cells
+  double signed_volume = 0.0;             ///< sum x0 . (x1 x x2) / 6
+  bool inward = false;                    ///< signed_volume < 0
 };
 
 /// Validates a whole (serial) closed oriented surface before it is handed to a mesh

@@ -1,9 +1,11 @@
 # fluidsurf: set-up, build, demo and tests on Debian 12.
 #
 #   make demo    install what is missing, build what is stale, run the default demo
-#   make test    the same, then lint, the C++ (ctest) and Python (pytest) suites
+#   make test    the same, then lint, the docs' links, the C++ (ctest) and Python (pytest) suites
 #   make lint    flake8 on the Python sources (settings in .flake8), clang-format --dry-run on
 #                geometry_cpp's C++ (settings in .clang-format)
+#   make docs    the Markdown checker (tests/test_docs.py): the links, paths and tables of
+#                README.md and docs/*.md resolve inside the repository
 #
 # Debian packages are installed with apt-get (as root, or through sudo). The project
 # lives in a venv of /usr/bin/python3 that sees the Debian packages (.venv); pip builds
@@ -31,17 +33,21 @@ CPP_FORMATTED := $(shell find geometry_cpp -type f \( -name '*.h' -o -name '*.cp
 # Sections of the test suite: run one with `make test PYTEST_ARGS="-k curvature"`.
 PYTEST_ARGS ?=
 
-.PHONY: demo test deps install lint cpp-test pytest bench clean
+.PHONY: demo test deps install lint docs cpp-test pytest bench clean
 
 demo: install
 	$(VENV)/bin/fluidsurf run demos/perturbed_sphere.toml --out runs/demo --overwrite --set surface.h=0.08 \
 		--set time.t_end=1.0 --set output.every=10
 
-test: install lint cpp-test pytest
+test: install lint docs cpp-test pytest
 
 lint: deps
 	$(PYTHON_SYSTEM) -m flake8
 	clang-format --dry-run --Werror $(CPP_FORMATTED)
+
+# Needs only the system pytest: the checker reads Markdown, it imports nothing of fluidsurf.
+docs: deps
+	$(PYTHON_SYSTEM) -m pytest -q -p no:cacheprovider tests/test_docs.py
 
 deps:
 	@missing=$$(for p in $(APT_PACKAGES); do \

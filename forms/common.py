@@ -130,8 +130,10 @@ def surface_divergence(vector, normal):
 def normal_divergence(scalar, normal):
     """div_h(s nu) on the triangles: the area variation of moving the mesh by s nu.
 
-    For a P1 vertex velocity w = s nu, d|T|/dt = int_T div_h w exactly, so
-    (div_h(V nu), 1) is the discrete dA/dt; continuously div_S(V nu) = -V H.
+    For the P1 interpolant w of the vertex velocities s_i nu_i, d|T|/dt = int_T div_h w
+    exactly. s nu here is the product of the two P1 fields, which differs from w between
+    the vertices, so (div_h(V nu), 1) is the discrete dA/dt up to a term of higher order
+    in h; continuously div_S(V nu) = -V H.
     """
     return ufl.div(scalar * normal)
 

@@ -13,10 +13,10 @@ O(tau^2) error of the explicit move, which then does not accumulate.
 
 (v*, grad beta) = -(div_S v*, beta) on the closed surface, so this is the Chorin
 projection of -tau Lap_S p = -div_S v* + V H. Testing with beta = 1 leaves the
-constraint int V H = 0 (resp. int div_h(V nu) = 0, the exact dA_h/dt of the moving
-mesh): the constant mode of p is its Lagrange multiplier, so p has no null space and
-must not be pinned. Only the discrete-divergence form keeps the mesh area (docs/numerics.md,
-"Numerical presets").
+constraint int V H = 0 (resp. int div_h(V nu) = 0, the dA_h/dt of the moving mesh to
+higher order in h): the constant mode of p is its Lagrange multiplier, so p has no null
+space and must not be pinned. Only the discrete-divergence form keeps the mesh area
+(docs/numerics.md, "Numerical presets").
 
 On a fixed surface (no V unknown) nothing couples to the constant mode of p, which is
 then a true null space; a gauge term PRESSURE_GAUGE (p, beta) makes the beta = 1 row

@@ -4,7 +4,7 @@ The containers hold UFL objects only (dolfinx `Function`s and `Constant`s are UF
 coefficients); the solver creates and fills them, the equation modules read them.
 Nothing here builds a mesh or solves anything.
 
-Sign conventions (docs/numerics.md, "What it computes"): outward normal nu, B = -grad_S nu,
+Sign conventions (docs/method.md, "Conventions"): outward normal nu, B = -grad_S nu,
 H = tr B (unit sphere: H = -2), K = det B, P = I - nu (x) nu from the P1 vertex normal.
 On the manifold mesh `ufl.grad` of a P1 field is the tangential gradient along the
 flat triangles, i.e. grad_S on S_h; for a vector field its rows are the gradients of

@@ -13,7 +13,7 @@ Checked everywhere, code included:
   component (`demos/NAME.toml`) is a pattern, not a file.
 Every table row has as many cells as its header (an unescaped | splits a cell), and a
 table whose last header cell names a source file (`forms/x.py`) quotes in its last
-column only code that is in that file.
+column only code that is in that file: docs/method.md's tables of form lines.
 """
 
 from __future__ import annotations
@@ -300,6 +300,16 @@ def test_paths_in_the_text_exist_in_the_repository(document):
 def test_table_rows_have_as_many_cells_as_the_header(document):
     problems = table_problems(document)
     assert not problems, "\n".join(map(str, problems))
+
+
+def test_method_quotes_form_lines_that_exist():
+    method = ROOT / "docs" / "method.md"
+    problems = form_line_problems(method)
+    assert not problems, "\n".join(map(str, problems))
+    quoted = sum(len(re.findall(r"`[^`]+`", line.rsplit("|", 2)[-2]))
+                 for line in method.read_text(encoding="utf-8").split("\n")
+                 if line.startswith("|") and line.count("|") > 2)
+    assert quoted > 20, "docs/method.md should name the form line of every term"
 
 
 def test_the_checker_finds_what_is_broken(tmp_path):

@@ -148,17 +148,17 @@ class Numerics:
             discrete curvature gives a spurious one (docs/momentum.md): a surface at rest
             then stays at rest. On in the converged preset; off in the paper preset,
             whose scheme has no such step.
-        roughness_control: add to the recovered mean curvature H the change since t = 0
-            of the grid-scale part of the triangulation's own curvature, (g - g0) . nu
-            with g = Lap_S X - ring_average(Lap_S X) (solver/vertex_geometry.py,
-            Simulation._grid_scale_curvature). The recovered H averages triangle
+        roughness_control: add to the recovered mean curvature H its grid-scale part
+            as a quadric fit sees it, H_fit - ring_average(H_fit), with H_fit the mean
+            curvature of each vertex's 1-ring quadric fit through the vertex
+            (VertexGeometry.grid_scale_curvature). The recovered H averages triangle
             gradients of the normal and does not see a roughness of the positions at
             the grid scale, so without it nothing resists that roughness and it grows
-            step by step under a volume constraint (docs/mesh_motion.md, "Grid-scale
-            wrinkling"). Off in both presets: it keeps a volume-constrained vesicle
-            smooth, but on the perturbed sphere, whose normal-only mesh motion distorts
-            the triangles, the reference g0 goes stale and the triangles collapse by
-            t ~ 0.3. demos/volume_constraint.toml sets it.
+            step by step, fastest under a volume constraint (docs/mesh_motion.md,
+            "Grid-scale wrinkling"). It needs no reference state, so it holds on a mesh
+            that slides or distorts; on a smooth surface it adds an O(h^1.5-2) grid-scale
+            term. Off in both presets (it moves the benchmarks' transients by up to a few
+            per cent at coarse h); the hard-case and volume demos set it.
         quadrature_degree: of every integral.
     """
 

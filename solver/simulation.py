@@ -186,12 +186,6 @@ class Simulation:
         self.normals = self.surface.normals.copy()
         self._previous_normals = np.empty_like(self.normals)  # nu^(m-1) during a move
         self.t, self.step_index = 0.0, 0
-        # The initial mesh's own grid-scale curvature (the cotangent curvature's error on
-        # an irregular mesh) is the reference of roughness_control, so that the initial
-        # surface gets no spurious force from it (a sphere at rest stays an equilibrium).
-        # From the initial positions alone: a restarted run computes the same.
-        self._grid_scale_curvature_at_start = (self._grid_scale_curvature()
-                                               if self.numerics["roughness_control"] else None)
         self._update_geometry_coefficients()
         if self.rigid_mode_projection:
             # H* of "the last solve" at t = 0 is H^0: the first step's projection takes the
@@ -580,17 +574,10 @@ class Simulation:
         self.recovered_mean_curvature = curvature.mean
         self.mean_curvature.x.array[:n] = curvature.mean
         if self.numerics["roughness_control"]:
-            self.mean_curvature.x.array[:n] += np.einsum(
-                "ij,ij->i", self._grid_scale_curvature() - self._grid_scale_curvature_at_start,
-                self.normals)
+            self.mean_curvature.x.array[:n] += self.geometry.grid_scale_curvature(
+                self.normals, curvature.mean)
         self.gauss_curvature.x.array[:n] = curvature.gauss
         self.norm_squared.x.array[:n] = curvature.norm_squared
-
-    def _grid_scale_curvature(self) -> np.ndarray:
-        """The grid-scale part of the triangulation's curvature vector, Lap_S X minus its
-        ring average per component (n_local, 3), which the recovered H does not see."""
-        vector = self.geometry.position_curvature_vector()
-        return vector - self.geometry.ring_average(vector)
 
     def _tangential_mesh_velocity(self, tau: float) -> np.ndarray:
         """w on S^(m-1) (n_local, 3): the prescribed sliding, or the slide of least

@@ -172,7 +172,6 @@ class VertexGeometry:
         coefficients (n_local, 5, 4) and whether each vertex has a fit (n_local,)."""
         if self._edge_pairs is None:
             self._edge_pairs = gradient_fit.EdgePairs(self.owned_cells, self.n_local)
-            self._sum_fit_moments = la.vector(self.index_map, bs=gradient_fit.MOMENT_COLUMNS)
             self._sum_fit = la.vector(self.index_map, bs=gradient_fit.FIELD_COLUMNS)
             self._sum_continued = la.vector(self.index_map,
                                             bs=gradient_fit.CONTINUATION_COLUMNS)
@@ -180,13 +179,20 @@ class VertexGeometry:
         normals = np.ascontiguousarray(normals, dtype=np.float64)
         frames = geometry.tangent_frames(normals)
         x = self.x
-        moments = self._vertex_sum(self._sum_fit_moments, lambda out: geometry.
-                                   accumulate_quadric_fit(x, self.owned_cells, normals, out))
+        moments = self._fit_moments(normals)
         field_sums = self._vertex_sum(self._sum_fit, lambda out: gradient_fit.
                                       accumulate_field_sums(x, self._edge_pairs, frames,
                                                             field, out))
         coefficients, fitted = gradient_fit.solve_fits(moments, field_sums)
         return frames, coefficients, fitted
+
+    def _fit_moments(self, normals: np.ndarray) -> np.ndarray:
+        """The quadric fits' moments (n_local + ghosts, MOMENT_COLUMNS), summed across
+        ranks, in the frames of `normals` (contiguous float64)."""
+        if self._sum_fit_moments is None:
+            self._sum_fit_moments = la.vector(self.index_map, bs=gradient_fit.MOMENT_COLUMNS)
+        return self._vertex_sum(self._sum_fit_moments, lambda out: geometry.
+                                accumulate_quadric_fit(self.x, self.owned_cells, normals, out))
 
     def continue_fits(self, frames, coefficients, fitted, gradients) -> np.ndarray:
         """`gradients` with those of the vertices without a fit replaced by their fitted
@@ -245,6 +251,35 @@ class VertexGeometry:
         average = self._vertex_sum(vector, accumulate).reshape(len(values), -1)
         return (average / self.mass[:, None]).reshape(values.shape)
 
+    def fitted_mean_curvature(self, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The mean curvature H = tr B at each vertex of its 1-ring quadric fit through
+        the vertex (the height fit of quadratic_fits in the frames of `normals`), and
+        whether the vertex has a fit (valence 5 or more), both (n_local,).
+
+        For the graph height(u, w) = a u^2 + b u w + c w^2 + d u + e w over the tangent
+        plane, H = ((1 + e^2) 2a - 2 d e b + (1 + d^2) 2c) / (1 + d^2 + e^2)^(3/2) at
+        u = w = 0 (unit sphere, outward normals: -2). Exact on a quadric, O(h^2) on
+        gmsh's spheres whatever the mesh's irregularity, and, unlike the recovered H,
+        it moves with the vertex's own height above its neighbours: a roughness of the
+        positions at the grid scale shows in it.
+        """
+        moments = self._fit_moments(np.ascontiguousarray(normals, dtype=np.float64))
+        coefficients, fitted = gradient_fit.solve_height_fits(moments)
+        a, b, c, d, e = coefficients.T
+        mean = ((1.0 + e * e) * 2.0 * a - 2.0 * d * e * b + (1.0 + d * d) * 2.0 * c) / (
+            1.0 + d * d + e * e) ** 1.5
+        return mean, fitted
+
+    def grid_scale_curvature(self, normals: np.ndarray, recovered_mean: np.ndarray) -> np.ndarray:
+        """The grid-scale part of the fitted mean curvature, H_fit - ring_average(H_fit),
+        (n_local,), with H_fit the recovered mean curvature where a vertex has no fit:
+        what [numerics] roughness_control adds to the recovered H. On a smooth surface
+        it is O(h^2) (tests/test_roughness.py); on a surface rough at the grid scale it is
+        the curvature of that roughness, which the recovered H does not see."""
+        fitted_mean, fitted = self.fitted_mean_curvature(normals)
+        fitted_mean = np.where(fitted, fitted_mean, recovered_mean)
+        return fitted_mean - self.ring_average(fitted_mean)
+
     def position_curvature_vector(self) -> np.ndarray:
         """The mean-curvature vector of the triangulation itself, H nu = Lap_S X, at the
         vertices, (n_local, 3): the P1 Laplace-Beltrami of the positions, mass-lumped,
@@ -255,7 +290,7 @@ class VertexGeometry:
         the grid scale; this one does (it grows with the roughness like its second
         difference), so the two parting measures how rough the surface has become.
         Pointwise it is only O(1) accurate on an irregular mesh (a few per cent in L2 on
-        gmsh's meshes). Kept until the mesh moves (the checks and roughness_control both
+        gmsh's meshes). Kept until the mesh moves (a step's checks and measures row both
         ask for it on the same mesh); the array returned is read-only.
         """
         if self._position_curvature is not None:

@@ -7,7 +7,7 @@ volume held (tests/test_volume_constraint.py) at h = 0.1. Without the control th
 curvature mismatch ||Lap_S X - H nu|| / ||H|| grows by a factor of about 1.45 every 100
 steps whatever tau is (measured 2026-12-18: 0.051 at t = 0, 0.284 after 400 steps of
 tau = 0.0025, and the [checks] threshold 1 is crossed at step 723, 735 and 739 for
-tau = 0.0025, 0.005 and 0.01); with it the mismatch stays at 0.051-0.054.
+tau = 0.0025, 0.005 and 0.01); with it the mismatch goes from 0.051 to 0.058 in those 400 steps.
 """
 
 import numpy as np
@@ -43,43 +43,74 @@ def test_roughness_control_keeps_a_volume_constrained_surface_smooth():
     assert uncontrolled > 3 * start
 
 
-def test_the_initial_surface_gets_no_force_from_it():
-    """The reference is the initial mesh's own grid-scale curvature: at t = 0 the scheme's
-    H is the recovered one exactly, so a sphere at rest stays an exact equilibrium."""
-    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
+def added_curvature(surface: dict) -> tuple[Simulation, np.ndarray]:
+    """A simulation with the control on, and what the control adds to the recovered H."""
+    simulation = Simulation(scene_from_dict({"surface": surface,
                                              "numerics": {"roughness_control": True}}),
                             MPI.COMM_SELF)
     n = simulation.geometry.n_local
-    assert np.array_equal(simulation.mean_curvature.x.array[:n],
-                          simulation.recovered_mean_curvature)
-    assert "roughness control" in simulation.active_terms()
+    return simulation, simulation.mean_curvature.x.array[:n] - simulation.recovered_mean_curvature
 
 
-def test_the_control_adds_the_change_of_the_grid_scale_curvature():
-    """Positions pushed along the normals by a rough pattern: the added H is the change of
-    the grid-scale curvature along the normal; off (both presets' default) it adds
+def test_on_a_smooth_surface_the_added_curvature_falls_at_second_order():
+    """L2 norm of the added H, measured 2026-12-18: unit sphere 6.7e-3, 1.1e-3 at h = 0.2,
+    0.1 (order 2.6, and 2.3 on to h = 0.025); the paper's perturbed sphere (r0 = 0.4)
+    0.409, 0.130 at h = 0.1, 0.05 (order 1.65; 1.43 from h = 0.2, 1.84 on to 0.025). The quadric fit is exact on quadrics; its error from the cubic terms on an
+    irregular 1-ring is what remains."""
+    for surfaces, least in (([{"kind": "sphere", "h": h} for h in (0.2, 0.1)], 1.8),
+                            ([{"kind": "perturbed-sphere", "h": h, "r0": 0.4}
+                              for h in (0.1, 0.05)], 1.4)):
+        errors = []
+        for surface in surfaces:
+            simulation, added = added_curvature(surface)
+            errors.append(simulation.geometry.l2_norm(added))
+            assert "roughness control" in simulation.active_terms()
+        order = np.log(errors[0] / errors[1]) / np.log(2.0)
+        print(surfaces[0]["kind"], "added H", errors, "order", order)
+        assert order > least
+
+
+def test_the_control_adds_the_grid_scale_curvature_of_a_rough_push():
+    """Positions pushed along the normals by a rough pattern: the added H is the fitted
+    curvature's grid-scale part, and it is more negative (more curved, outward normals,
+    unit sphere H = -2) where the push is outward. Off (both presets' default) it adds
     nothing."""
-    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
-                                             "numerics": {"roughness_control": True}}),
-                            MPI.COMM_SELF)
+    simulation, _ = added_curvature({"kind": "sphere", "h": 0.2})
     geometry = simulation.geometry
-    before = simulation._grid_scale_curvature()
     signs = np.random.default_rng(3).choice([-1.0, 1.0], size=geometry.n_local)
     geometry.set_coordinates(geometry.x + 0.01 * signs[:, None] * simulation.normals)
-    geometry.refresh()
     simulation._update_geometry_coefficients()
     n = geometry.n_local
     added = simulation.mean_curvature.x.array[:n] - simulation.recovered_mean_curvature
-    expected = np.einsum("ij,ij->i", simulation._grid_scale_curvature() - before,
-                         simulation.normals)
+    expected = geometry.grid_scale_curvature(simulation.normals,
+                                             simulation.recovered_mean_curvature)
     assert np.allclose(added, expected, rtol=0, atol=1e-12)
-    # a rough push raises the curvature where it pushes outward (H < 0 on the sphere)
     assert np.corrcoef(added, -signs)[0, 1] > 0.5
     for preset in ("converged", "paper"):
         default = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
                                               "numerics": {"preset": preset}}), MPI.COMM_SELF)
         assert not default.numerics["roughness_control"]
         assert "roughness control" not in default.active_terms()
+        assert np.array_equal(default.mean_curvature.x.array[:n],
+                              default.recovered_mean_curvature)
+
+
+def test_the_control_holds_on_a_mesh_that_distorts():
+    """The paper's perturbed sphere at h = 0.15, tau = 0.01, to t = 0.4: its normal-only
+    mesh motion distorts the triangles. Measured 2026-12-18: the curvature mismatch goes
+    0.081 -> 0.088 with the control (0.156 without), and the minimum quality stays 0.61
+    (0.606 at t = 0). A control whose reference is the initial mesh's grid-scale
+    curvature goes stale here and collapses the triangles (quality 0.06 at t = 0.4)."""
+    simulation = Simulation(scene_from_dict({
+        "surface": {"kind": "perturbed-sphere", "h": 0.15, "r0": 0.4},
+        "numerics": {"roughness_control": True}, "time": {"tau": 0.01}}), MPI.COMM_SELF)
+    start = curvature_mismatch(simulation)
+    for _ in range(40):
+        simulation.step()
+    end, quality = curvature_mismatch(simulation), simulation.measures()["min_quality"]
+    print("curvature mismatch", start, "->", end, "minimum quality", quality)
+    assert end < 1.3 * start
+    assert quality > 0.5
 
 
 def test_the_ring_average_keeps_smooth_fields_to_about_second_order():

@@ -55,8 +55,9 @@ def added_curvature(surface: dict) -> tuple[Simulation, np.ndarray]:
 def test_on_a_smooth_surface_the_added_curvature_falls_at_second_order():
     """L2 norm of the added H, measured 2026-12-18: unit sphere 6.7e-3, 1.1e-3 at h = 0.2,
     0.1 (order 2.6, and 2.3 on to h = 0.025); the paper's perturbed sphere (r0 = 0.4)
-    0.409, 0.130 at h = 0.1, 0.05 (order 1.65; 1.43 from h = 0.2, 1.84 on to 0.025). The quadric fit is exact on quadrics; its error from the cubic terms on an
-    irregular 1-ring is what remains."""
+    0.409, 0.130 at h = 0.1, 0.05 (order 1.65; 1.43 from h = 0.2, 1.84 on to 0.025).
+    The quadric fit is exact on quadrics; its error from the cubic terms on an irregular
+    1-ring is what remains."""
     for surfaces, least in (([{"kind": "sphere", "h": h} for h in (0.2, 0.1)], 1.8),
                             ([{"kind": "perturbed-sphere", "h": h, "r0": 0.4}
                               for h in (0.1, 0.05)], 1.4)):

@@ -19,9 +19,10 @@ import time
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.cli import quiet_logging
-from fluidsurf.solver.run_output import cpu_name
-from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.mesh.surfaces import create_surface
+from fluidsurf.solver.output.run_output import cpu_name
+from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
 
 def time_call(comm, function, repeats):

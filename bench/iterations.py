@@ -19,9 +19,9 @@ import statistics
 
 from mpi4py import MPI
 
-from fluidsurf.solver.cli import quiet_logging
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 from step_cost import machine, scene_parser
 
 

@@ -20,10 +20,10 @@ import time
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.cli import quiet_logging
-from fluidsurf.solver.run_output import cpu_name
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.output.run_output import cpu_name
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 from step_cost import scene_parser
 
 VARIANTS = (("normal", "evolved"), ("normal", "mesh-fit"), ("ale", "evolved"), ("ale", "mesh-fit"))

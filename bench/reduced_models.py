@@ -15,9 +15,9 @@ import pathlib
 
 from mpi4py import MPI
 
-from fluidsurf.solver.cli import quiet_logging
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 from step_cost import machine, measure_step_cost
 
 DEMOS = pathlib.Path(__file__).resolve().parents[1] / "demos"

@@ -17,10 +17,10 @@ import json
 import pathlib
 import time
 
-from fluidsurf.solver import linear_solver
-from fluidsurf.solver.cli import quiet_logging
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.linear import linear_solver
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 
 SCENE = pathlib.Path(__file__).resolve().parents[1] / "demos" / "perturbed_sphere.toml"
 

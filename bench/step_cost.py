@@ -20,10 +20,10 @@ import time
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.cli import quiet_logging
-from fluidsurf.solver.run_output import cpu_name
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.output.run_output import cpu_name
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 
 
 def measure_step_cost(simulation: Simulation, steps: int = 20, warmup: int = 3) -> dict:
@@ -34,7 +34,7 @@ def measure_step_cost(simulation: Simulation, steps: int = 20, warmup: int = 3) 
     (measures and the gathered checkpoint arrays, without the file system), the
     factorisations in the timed steps and the median KSP iterations.
     """
-    from fluidsurf.solver.surface_report import gather_vertex_data
+    from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 
     comm = simulation.comm
     start_time = simulation.t
@@ -98,7 +98,7 @@ def main():
     scene = load_scene(args.scene, args.overrides)
     simulation = Simulation(scene, comm)
     if args.restart:
-        from fluidsurf.solver.restart import check_state_scene, read_state
+        from fluidsurf.solver.formats.state import check_state_scene, read_state
 
         state = read_state(args.restart)
         check_state_scene(state, scene)

@@ -48,11 +48,11 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.figures import (check_run_folders, columns, demo_parser, save,
-                                      scene_name, work_precision_figure)
-from fluidsurf.solver.plots import scene_parameters
-from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import load_scene
+from fluidsurf.solver.output.figures import (check_run_folders, columns, demo_parser, save,
+                                             scene_name, work_precision_figure)
+from fluidsurf.solver.output.plots import scene_parameters
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.run import run_scene
 
 HERE = pathlib.Path(__file__).resolve().parent
 SCENES = {"killing": HERE / "killing.toml", "perturbed": HERE / "perturbed_sphere.toml"}

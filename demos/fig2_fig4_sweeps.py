@@ -26,9 +26,9 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.figures import (check_run_folders, demo_parser, demo_scene, demo_title,
-                                      run_measures, save, sweep_figure)
-from fluidsurf.solver.run import run_scene
+from fluidsurf.solver.output.figures import (check_run_folders, demo_parser, demo_scene, demo_title,
+                                             run_measures, save, sweep_figure)
+from fluidsurf.solver.stepping.run import run_scene
 
 HERE = pathlib.Path(__file__).resolve().parent
 RE_VALUES = (0.1, 0.5, 1.0, 2.0, 3.0)

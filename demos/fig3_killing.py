@@ -22,11 +22,11 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.analysis import slice_segments
-from fluidsurf.solver.figures import (check_run_folders, demo_parser, demo_scene, demo_title,
-                                      fig3_figure, run_measures, save)
-from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.surface_report import gather_vertex_data
+from fluidsurf.solver.mesh.surface_report import gather_vertex_data
+from fluidsurf.solver.output.analysis import slice_segments
+from fluidsurf.solver.output.figures import (check_run_folders, demo_parser, demo_scene, demo_title,
+                                             fig3_figure, run_measures, save)
+from fluidsurf.solver.stepping.run import run_scene
 
 HERE = pathlib.Path(__file__).resolve().parent
 FIGURE = "fig3_killing.png"

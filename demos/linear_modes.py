@@ -54,7 +54,7 @@ import numpy as np
 from numpy.polynomial import legendre
 
 from fluidsurf.solver.exact import SphereMode
-from fluidsurf.solver.surface_report import gather_vertex_data
+from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 
 HERE = pathlib.Path(__file__).resolve().parent
 SCENE = HERE / "linear_modes.toml"
@@ -238,7 +238,7 @@ def mode_scene(degree: int, Re: float, Be: float, h: float, amplitude: float, ta
                t_end: float, preset: str = "converged", overrides=()):
     """The scene of one run: demos/linear_modes.toml with the case, and output for the
     fit (a row every few steps, the first and last frame, no state, no plots)."""
-    from fluidsurf.solver.scene import Time, load_scene, step_count
+    from fluidsurf.solver.scene.scene import Time, load_scene, step_count
 
     every = max(1, math.ceil(step_count(Time(tau=tau, t_end=t_end)) / SAMPLES))
     return load_scene(str(SCENE), [
@@ -254,7 +254,7 @@ def run_mode(scene, out: pathlib.Path, comm=None, overwrite: bool = False) -> di
     read_mode(out) on rank 0 (None elsewhere)."""
     from mpi4py import MPI
 
-    from fluidsurf.solver.run import run_scene
+    from fluidsurf.solver.stepping.run import run_scene
 
     comm = comm or MPI.COMM_WORLD
     series = ModeSeries(scene.surface.l)
@@ -277,7 +277,7 @@ def read_mode(out: pathlib.Path) -> dict:
     """A run folder's mode.csv, scene and size: {"t", "u", "V_l", "wall_s", "vertices",
     "steps", "scene"}."""
     from fluidsurf.solver.errors import InputError
-    from fluidsurf.solver.run_loader import load_run
+    from fluidsurf.solver.output.run_loader import load_run
 
     run = load_run(out)
     path = pathlib.Path(out) / "mode.csv"
@@ -399,7 +399,7 @@ def convergence_rows(results: dict, mode: SphereMode) -> list[dict]:
 
 def mode_figure(results: dict, title: str):
     """u(t) / A of every case (the run at A and the finest tau) against the formula's."""
-    from fluidsurf.solver.plots import TIME_LABEL, grid_shape, new_figure, set_title
+    from fluidsurf.solver.output.plots import TIME_LABEL, grid_shape, new_figure, set_title
 
     columns, rows = grid_shape(len(results))
     figure, axes = new_figure(columns, rows, width=4.0, height=3.0)
@@ -438,7 +438,7 @@ def parse_case(text: str) -> tuple[int, float, float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fluidsurf.solver.cli import quiet_logging
+    from fluidsurf.solver.logs import quiet_logging
 
     quiet_logging()
     parser = argparse.ArgumentParser(description=__doc__,
@@ -500,7 +500,7 @@ def _complete(folder: pathlib.Path, scene) -> bool:
 def _prepare(args, plan: dict, comm):
     """Refuse (exit 2) before any run: folders that hold runs (unless --overwrite, or
     --resume for complete runs of the same scene); with --plot-only, missing runs."""
-    from fluidsurf.solver.figures import check_run_folders
+    from fluidsurf.solver.output.figures import check_run_folders
 
     folders = [folder for folder, scene in plan.values()
                if not (args.resume and _complete(folder, scene))]
@@ -527,7 +527,7 @@ def _result(folder, scene, args, comm):
 def main() -> int:
     from mpi4py import MPI
 
-    from fluidsurf.solver.figures import save
+    from fluidsurf.solver.output.figures import save
 
     args = build_parser().parse_args()
     comm = MPI.COMM_WORLD

@@ -17,7 +17,7 @@ import pathlib
 
 import gmsh
 
-from fluidsurf.solver.surfaces import mesh_cad_surface
+from fluidsurf.solver.mesh.surfaces import mesh_cad_surface
 
 
 def write_fused_spheres(path: str, h: float = 0.07, offset: float = 0.7) -> None:

@@ -7,7 +7,7 @@
 3. `fluidsurf.load_run` reads that folder back: measures, scene, provenance, frames;
 4. `fluidsurf.Simulation` steps the same scene by hand, here with a smaller time step,
    reading the measures after every step;
-5. `fluidsurf.plot_runs` and solver/plots.py's figure functions plot both.
+5. `fluidsurf.plot_runs` and solver/output/plots.py's figure functions plot both.
 
     .venv/bin/python demos/python_api.py [--out DIR] [--h H] [--steps N] [--overwrite]
 
@@ -21,7 +21,7 @@ import pathlib
 import numpy as np
 
 import fluidsurf
-from fluidsurf.solver.plots import overlay_figure, save_figure, scene_title
+from fluidsurf.solver.output.plots import overlay_figure, save_figure, scene_title
 
 
 def main():

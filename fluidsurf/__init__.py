@@ -21,15 +21,15 @@ __version__ = "0.1.0"
 
 #: public name -> (module, attribute), imported on first use.
 _EXPORTS = {
-    "load_scene": ("fluidsurf.solver.scene", "load_scene"),
-    "scene_from_dict": ("fluidsurf.solver.scene", "scene_from_dict"),
-    "Scene": ("fluidsurf.solver.scene", "Scene"),
-    "run_scene": ("fluidsurf.solver.run", "run_scene"),
-    "Simulation": ("fluidsurf.solver.simulation", "Simulation"),
-    "SimulationFailure": ("fluidsurf.solver.simulation", "SimulationFailure"),
-    "load_run": ("fluidsurf.solver.run_loader", "load_run"),
-    "Run": ("fluidsurf.solver.run_loader", "Run"),
-    "plot_runs": ("fluidsurf.solver.plots", "plot_runs"),
+    "load_scene": ("fluidsurf.solver.scene.scene", "load_scene"),
+    "scene_from_dict": ("fluidsurf.solver.scene.scene", "scene_from_dict"),
+    "Scene": ("fluidsurf.solver.scene.scene", "Scene"),
+    "run_scene": ("fluidsurf.solver.stepping.run", "run_scene"),
+    "Simulation": ("fluidsurf.solver.stepping.simulation", "Simulation"),
+    "SimulationFailure": ("fluidsurf.solver.errors", "SimulationFailure"),
+    "load_run": ("fluidsurf.solver.output.run_loader", "load_run"),
+    "Run": ("fluidsurf.solver.output.run_loader", "Run"),
+    "plot_runs": ("fluidsurf.solver.output.plots", "plot_runs"),
     "InputError": ("fluidsurf.solver.errors", "InputError"),
 }
 

@@ -24,9 +24,9 @@ from fluidsurf.forms.common import surface_divergence
 # whose P1 interpolant has div_h = 0, gets an O(h) error from it): div_error_extended.
 # A piecewise-constant div_h v against the smooth V H is itself capped at O(h) when V H
 # varies; the solver's headline e (div_error) therefore uses div_S v at the vertices from
-# quadratic least-squares fits over each 1-ring (solver/gradient_fit.py, O(h^2)), and
+# quadratic least-squares fits over each 1-ring (solver/mesh/gradient_fit.py, O(h^2)), and
 # div_error_vertex the lumped projection by which the scheme recovers its other
-# derivatives (O(h) on unstructured meshes; solver/simulation.py).
+# derivatives (O(h) on unstructured meshes; solver/stepping/simulation.py).
 
 
 def helfrich_energy(mean_curvature, H0, Be, dx):

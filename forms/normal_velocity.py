@@ -69,7 +69,7 @@ grad (u . nu_h) ~ (2/Be) u . int (H + 2) nu on the unit sphere (1 % apart at h =
 l = 1 part of the recovered curvature's error, 1.2e-4 at h = 0.1 and nearly all of the
 discrete net force there. A sphere at rest then accelerates as a rigid body, which
 viscosity does not damp. The solver can remove this part every step
-(solver/simulation.py, `_remove_rigid_modes`; [numerics] rigid_mode_projection, on in
+(solver/stepping/simulation.py, `_remove_rigid_modes`; [numerics] rigid_mode_projection, on in
 the converged preset).
 With F_i = (f, phi_i) (`energy_force`, plus the volume multiplier's lambda c_i), the
 lumped masses m_i and the rigid normal velocities r_i = (nu_i, X_i x nu_i), it replaces

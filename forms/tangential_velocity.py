@@ -43,7 +43,7 @@ def viscous_form(v, alpha, projection, choices: Choices):
     regroup it itself: the literal form costs it 514 intermediate values per quadrature
     point, this one 319 (entries equal to 3e-16 of the largest). The v*-v* kernel at the
     paper's resolution, one core, alternating: 16.4 -> 11.0 ms a step with -O3 alone;
-    11.9-16.4 -> 9.8-12.2 ms with solver/simulation.py's flags (three pairs, a noisy
+    11.9-16.4 -> 9.8-12.2 ms with solver/stepping/simulation.py's flags (three pairs, a noisy
     hour). (Summing the row's other terms into one coefficient before FFCx sees them
     made no difference beyond that noise, so they stay term by term.)
     """

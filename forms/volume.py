@@ -20,7 +20,7 @@ constraint row and, as its adjoint, the force column are both c:
 The right-hand side restores the initial volume each step, so only the O(tau^2)
 curvature of the volume along one explicit move remains, and it does not accumulate.
 lambda is eliminated in the solver (a bordered system: two solves with one
-factorisation, solver/simulation.py). The form here is the vector part int phi_i n_h;
+factorisation, solver/stepping/simulation.py). The form here is the vector part int phi_i n_h;
 the solver contracts it with the nodal normals nu_i.
 
 volume = "penalty": the force -(omega_v / Vol0^2) (Vol - Vol0) on the right of the

@@ -9,48 +9,20 @@
 
 Under MPI (mpirun -n N fluidsurf ...) every rank computes, rank 0 prints (errors too).
 Exit codes: 0 done, 2 bad input (nothing run), 3 failed run, 128 + the signal's number
-for a run stopped by SIGINT (130) or SIGTERM (143); solver/run.py says what is kept.
+for a run stopped by SIGINT (130) or SIGTERM (143); solver/stepping/run.py says what is kept.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import logging
 import sys
 import warnings
 
 from fluidsurf.solver.errors import InputError, RunInterrupted, SurfaceError
+from fluidsurf.solver.logs import format_warning, quiet_logging
 
 SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "harmonic-sphere")
-
-
-def quiet_logging() -> None:
-    # FFCx logs every JIT compile at INFO through the root logger, and a later
-    # logging.basicConfig(level=INFO) in the JIT path would win if the root logger had
-    # no handler yet: configure it first.
-    # setuptools' distutils shim also lowers the root logger's level when the JIT
-    # builds an extension, so the handler itself filters below WARNING.
-    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(levelname)s: %(message)s")
-    logging.getLogger().setLevel(logging.WARNING)
-    for handler in logging.getLogger().handlers:
-        handler.setLevel(logging.WARNING)
-    for name in ("ffcx", "UFL", "FFCX", "ufl"):
-        logging.getLogger(name).setLevel(logging.WARNING)
-    # FFCx turns on logging.captureWarnings, which would print each of fluidsurf's
-    # warnings as "py.warnings: WARNING: fluidsurf: warning: ...": print the warning's
-    # own text (_format_warning) instead.
-    captured = logging.getLogger("py.warnings")
-    captured.propagate = False
-    if not captured.handlers:
-        handler = logging.StreamHandler(sys.stderr)
-        handler.setFormatter(_WarningText())
-        captured.addHandler(handler)
-
-
-class _WarningText(logging.Formatter):
-    def format(self, record: logging.LogRecord) -> str:
-        return record.getMessage().rstrip("\n")
 
 
 def _surface_parser(subparsers) -> None:
@@ -89,7 +61,7 @@ def _surface_parser(subparsers) -> None:
 def _run_surface(args) -> int:
     from mpi4py import MPI
 
-    from fluidsurf.solver.surfaces import SurfaceSpec
+    from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
     comm = MPI.COMM_WORLD
     kind, path = (args.surface, None) if args.surface in SURFACE_KINDS else ("file", args.surface)
@@ -98,17 +70,17 @@ def _run_surface(args) -> int:
                        c=args.c, R=args.R, r=args.r, r0=args.r0, normals=args.normals,
                        **harmonic)
     if args.out:
-        from fluidsurf.solver.output import check_output_path
+        from fluidsurf.solver.output.surface_file import check_output_path
 
         check_output_path(args.out)
 
-    from fluidsurf.solver.surface_report import format_report, surface_report
-    from fluidsurf.solver.surfaces import create_surface
+    from fluidsurf.solver.mesh.surface_report import format_report, surface_report
+    from fluidsurf.solver.mesh.surfaces import create_surface
 
     surface = create_surface(spec, comm)
     report = surface_report(surface)
     if args.out:
-        from fluidsurf.solver.output import write_surface
+        from fluidsurf.solver.output.surface_file import write_surface
 
         curvature = surface.vertex_geometry.curvature(surface.normals)
         write_surface(args.out, surface, {"nu": surface.normals, "H": curvature.mean,
@@ -141,10 +113,9 @@ def _run_run(args) -> int:
 
     from mpi4py import MPI
 
-    from fluidsurf.solver.errors import RunInterrupted
-    from fluidsurf.solver.run import run_scene
-    from fluidsurf.solver.scene import load_scene
-    from fluidsurf.solver.simulation import SimulationFailure
+    from fluidsurf.solver.errors import RunInterrupted, SimulationFailure
+    from fluidsurf.solver.scene.scene import load_scene
+    from fluidsurf.solver.stepping.run import run_scene
 
     scene = load_scene(args.scene, args.overrides)
     out = args.out or str(pathlib.Path("runs") / pathlib.Path(args.scene).stem)
@@ -165,7 +136,7 @@ def _run_run(args) -> int:
 
 
 def _plot_parser(subparsers) -> None:
-    from fluidsurf.solver.plots import DEFAULT_OVERLAY_COLUMNS, MEASURE_PNGS
+    from fluidsurf.solver.output.plots import DEFAULT_OVERLAY_COLUMNS, MEASURE_PNGS
 
     parser = subparsers.add_parser(
         "plot", help="plot the measures of one run again, or overlay several runs",
@@ -186,7 +157,7 @@ def _plot_parser(subparsers) -> None:
 
 
 def _run_plot(args) -> int:
-    from fluidsurf.solver.plots import plot_runs
+    from fluidsurf.solver.output.plots import plot_runs
 
     if args.dpi <= 0:
         raise InputError(f"--dpi {args.dpi}: must be positive")
@@ -210,18 +181,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _format_warning(message, category, filename, lineno, line=None) -> str:
-    return f"fluidsurf: warning: {message}\n"
-
-
 def main(argv: list[str] | None = None) -> int:
     quiet_logging()
-    warnings.formatwarning = _format_warning
+    warnings.formatwarning = format_warning
     args = build_parser().parse_args(argv)
     try:
         return args.handler(args)
     except (InputError, SurfaceError) as error:
-        # Every rank raises the same error (solver/surfaces.py broadcasts rank 0's): one
+        # Every rank raises the same error (solver/mesh/surfaces.py broadcasts rank 0's): one
         # prints it.
         if _rank() == 0:
             print(f"fluidsurf: error: {error}", file=sys.stderr)

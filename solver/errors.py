@@ -13,6 +13,10 @@ class SolverFailure(RuntimeError):
     """The linear solve did not converge or gave a non-finite solution."""
 
 
+class SimulationFailure(RuntimeError):
+    """A step failed: the message names the step, the time and the cause."""
+
+
 class RunInterrupted(Exception):
     """A run stopped by SIGINT or SIGTERM, its output consistent at the step it reached.
 

@@ -27,7 +27,8 @@ def cached_surface(**spec_fields):
     """A serial Surface for these SurfaceSpec fields, built once per test session."""
     from mpi4py import MPI
 
-    from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
+    from fluidsurf.solver.mesh.surfaces import create_surface
+    from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
     return create_surface(SurfaceSpec(**spec_fields), MPI.COMM_SELF)
 

@@ -3,7 +3,7 @@ against dolfinx's block assembly on one distributed mesh. Prints one JSON line (
 per scene given on the command line and per solver (the scene's own, and lagged-lu),
 the relative infinity-norm differences of the matrices and right-hand sides and the
 matrices' nonzero counts. The matrices are the interleaved matrix, or where the fast
-assembly keeps fieldsplit's blocks instead (solver/block_sweep.py) each of those against
+assembly keeps fieldsplit's blocks instead (solver/linear/block_sweep.py) each of those against
 the same block of dolfinx's matrix. (At the initial state: the two simulations share
 one mesh, which a step would move twice.)"""
 
@@ -13,9 +13,9 @@ import sys
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
-from fluidsurf.solver.surfaces import create_surface
+from fluidsurf.solver.mesh.surfaces import create_surface
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 
 
 def relative_difference(a: PETSc.Mat, b: PETSc.Mat) -> float:

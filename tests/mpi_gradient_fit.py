@@ -1,5 +1,5 @@
 """Run under mpirun (and serially) by tests/test_divergence_measure.py: the fitted
-gradients (solver/gradient_fit.py) on a sphere at every vertex, the same on any number
+gradients (solver/mesh/gradient_fit.py) on a sphere at every vertex, the same on any number
 of ranks. Prints one JSON line (rank 0): per input vertex index the 9 entries of the
 fitted gradient of grad_S z, the fitted divergence of the rotated harmonic
 nu x grad_S (x y), and the 9 entries of grad_S z where every 7th vertex (by input index)
@@ -12,8 +12,9 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver import gradient_fit
-from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
+from fluidsurf.solver.mesh import gradient_fit
+from fluidsurf.solver.mesh.surfaces import create_surface
+from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
 comm = MPI.COMM_WORLD
 surface = create_surface(SurfaceSpec(kind="sphere", h=float(sys.argv[1])), comm)

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.surfaces import create_surface
+from fluidsurf.solver.mesh.surfaces import create_surface
+from fluidsurf.solver.scene.scene import load_scene
 
 comm = MPI.COMM_WORLD
 surface = create_surface(load_scene(sys.argv[1], ["surface.h=0.15"]).surface, comm)

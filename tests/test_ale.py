@@ -191,8 +191,8 @@ def differential_rotation(x, t, tau):
 def killing_on_a_sliding_sphere(h, mesh_motion, sliding, t_end=0.5, tau=0.01):
     """Relative L2 error of v against the Killing field at t_end, and the largest angle
     (deg) between the evolved normal and the sphere's."""
-    from fluidsurf.solver.scene import scene_from_dict
-    from fluidsurf.solver.simulation import Simulation
+    from fluidsurf.solver.scene.scene import scene_from_dict
+    from fluidsurf.solver.stepping.simulation import Simulation
 
     scene = scene_from_dict({
         "surface": {"kind": "sphere", "h": h, "normals": "exact"},

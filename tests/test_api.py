@@ -34,7 +34,7 @@ def test_import_is_cheap():
     """`import fluidsurf` loads neither MPI, dolfinx, PETSc nor matplotlib; the public
     names are imported when first used."""
     code = ("import sys, fluidsurf; heavy = [m for m in ('mpi4py', 'dolfinx', 'petsc4py', "
-            "'matplotlib', 'ufl', 'fluidsurf.solver.scene') if m in sys.modules]; "
+            "'matplotlib', 'ufl', 'fluidsurf.solver.scene.scene') if m in sys.modules]; "
             "print(heavy); fluidsurf.load_run; print('mpi4py' in sys.modules)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=120)
@@ -43,7 +43,9 @@ def test_import_is_cheap():
 
 
 def test_public_names_resolve_and_are_documented():
-    from fluidsurf.solver import run, run_loader, scene, simulation
+    from fluidsurf.solver.output import run_loader
+    from fluidsurf.solver.scene import scene
+    from fluidsurf.solver.stepping import run, simulation
 
     expected = {"load_scene": scene.load_scene, "scene_from_dict": scene.scene_from_dict,
                 "run_scene": run.run_scene, "Simulation": simulation.Simulation,
@@ -82,7 +84,7 @@ def test_load_run_reads_measures_scene_and_provenance(run_folder):
 
 
 def test_scene_object_is_the_scene_that_ran(run_folder):
-    from fluidsurf.solver.run_output import scene_to_toml
+    from fluidsurf.solver.output.run_output import scene_to_toml
 
     scene = fluidsurf.load_run(run_folder).scene_object()
     assert isinstance(scene, fluidsurf.Scene)

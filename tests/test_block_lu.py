@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fluidsurf.solver.block_lu import VertexBlockLU
-from fluidsurf.solver.linear_solver import SolverFailure
-from fluidsurf.solver.metis import nested_dissection
+from fluidsurf.solver.linear.block_lu import VertexBlockLU
+from fluidsurf.solver.linear.linear_solver import SolverFailure
+from fluidsurf.solver.linear.metis import nested_dissection
 
 
 def grid_graph(n: int):
@@ -143,7 +143,7 @@ def test_a_solver_alive_at_exit_does_not_crash_the_interpreter():
     script = """
 import numpy as np
 from petsc4py import PETSc
-from fluidsurf.solver.linear_solver import MonolithicSolver
+from fluidsurf.solver.linear.linear_solver import MonolithicSolver
 n = 40
 A = PETSc.Mat().createAIJ([n, n], nnz=5, comm=PETSc.COMM_SELF)
 for i in range(n):

@@ -1,4 +1,4 @@
-"""fieldsplit's block sweep (solver/block_sweep.py) against PETSc's PCFIELDSPLIT with the
+"""fieldsplit's block sweep (solver/linear/block_sweep.py) against PETSc's PCFIELDSPLIT with the
 same composition (symmetric_multiplicative) and the same sub-solvers, on the system
 matrix of the perturbed sphere; and a failed sub-solve raised as SolverFailure."""
 
@@ -8,10 +8,10 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from conftest import ROOT
-from fluidsurf.solver.block_sweep import BlockSweep, SplitRows, VertexBlockCopy
-from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.linear.block_sweep import BlockSweep, SplitRows, VertexBlockCopy
+from fluidsurf.solver.linear.linear_solver import MonolithicSolver, SolverFailure
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 from test_linear_solver import two_field_matrix
 
 

@@ -1,4 +1,4 @@
-"""The fast assembly (solver/cell_assembly.py) against dolfinx's block assembly.
+"""The fast assembly (solver/assembly/cell_assembly.py) against dolfinx's block assembly.
 
 Both use the same FFCx kernels; the fast path adds the cell matrices straight into the
 vertex-interleaved matrix (in serial its CSR arrays, in parallel through PETSc's COO
@@ -18,10 +18,11 @@ from petsc4py import PETSc
 
 from conftest import ROOT, mpirun_command, run_command
 from fluidsurf import geometry
-from fluidsurf.solver import simulation as simulation_module
-from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
-from fluidsurf.solver.scene import load_scene
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.assembly.cell_assembly import (FastAssemblyUnsupported,
+                                                     InterleavedCellAssembler)
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping import simulation as simulation_module
+from fluidsurf.solver.stepping.simulation import Simulation
 from test_reduced_models import DEMO_SCENES, demo_overrides
 
 
@@ -49,7 +50,7 @@ def test_fast_assembly_matches_the_block_assembly(name, tmp_path):
     ra, rb = fast.interleaving.rhs.array, blocks.interleaving.rhs.array
     assert np.abs(rb).max() > 0
     assert np.abs(ra - rb).max() <= 1e-13 * np.abs(rb).max()
-    # fieldsplit's blocks (solver/block_sweep.py), where the scene's solver is fieldsplit:
+    # fieldsplit's blocks (solver/linear/block_sweep.py), where the scene's solver is fieldsplit:
     # views of the matrix's arrays and a gather, against the blocks of dolfinx's matrix.
     split = fast.cell_assembler.split_rows
     if split is not None:

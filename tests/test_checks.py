@@ -1,6 +1,6 @@
 """Surface checks: a run whose surface breaks down ends "failed", never "done".
 
-The broken runs are the measured ones behind the defaults (solver/checks.py): the paper
+The broken runs are the measured ones behind the defaults (solver/stepping/checks.py): the paper
 preset's breakdown on the perturbed sphere and a step too large for the mesh, at h = 0.1.
 """
 
@@ -16,11 +16,11 @@ from mpi4py import MPI
 
 from conftest import FLUIDSURF, ROOT, mpirun_command, run_command
 from fluidsurf import geometry
-from fluidsurf.solver import checks
-from fluidsurf.solver.checks import Checks, SurfaceChecker
-from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation, SimulationFailure
+from fluidsurf.solver.errors import InputError, SimulationFailure
+from fluidsurf.solver.scene.scene import Checks, scene_from_dict
+from fluidsurf.solver.stepping import checks
+from fluidsurf.solver.stepping.checks import SurfaceChecker
+from fluidsurf.solver.stepping.simulation import Simulation
 
 PERTURBED = str(ROOT / "demos" / "perturbed_sphere.toml")
 
@@ -277,9 +277,10 @@ def test_self_intersection_is_a_checks_key():
 TWO_RANKS_PUSH = """
 import re
 from mpi4py import MPI
-from fluidsurf.solver.checks import Checks, SurfaceChecker
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation, SimulationFailure
+from fluidsurf.solver.errors import SimulationFailure
+from fluidsurf.solver.scene.scene import Checks, scene_from_dict
+from fluidsurf.solver.stepping.checks import SurfaceChecker
+from fluidsurf.solver.stepping.simulation import Simulation
 import test_checks
 
 simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.3}}),

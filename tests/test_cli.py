@@ -4,7 +4,7 @@ import json
 import math
 
 from conftest import FLUIDSURF, run_command
-from fluidsurf.solver.surface_report import ERROR_KEYS, REPORT_KEYS
+from fluidsurf.solver.mesh.surface_report import ERROR_KEYS, REPORT_KEYS
 
 
 def test_json_report_has_the_documented_keys():
@@ -31,7 +31,7 @@ def test_human_report_names_the_errors(tmp_path):
 
 def test_every_built_surface_kind_is_a_command_line_kind():
     from fluidsurf.solver.cli import SURFACE_KINDS
-    from fluidsurf.solver.surfaces import KINDS
+    from fluidsurf.solver.scene.surface_spec import KINDS
 
     assert sorted(SURFACE_KINDS) == sorted(k for k in KINDS if k != "file")
 
@@ -76,7 +76,7 @@ def test_plot_replots_one_run_and_overlays_several(tmp_path):
     figure of both; --columns picks the panels; a folder that is no run is refused."""
     import shutil
 
-    from fluidsurf.solver.plots import MEASURE_PNGS
+    from fluidsurf.solver.output.plots import MEASURE_PNGS
 
     _small_run(tmp_path / "re1")
     assert not (tmp_path / "re1" / "energies.png").exists()  # output.plots = false

@@ -2,7 +2,7 @@
 
 H and K are reconstructed by the C++ module from a vertex normal field
 (B = -P sym(grad_S nu) P at the vertices); errors are mass-lumped L2 norms over the
-vertices (solver/surface_report.py). Three gmsh refinements each.
+vertices (solver/mesh/surface_report.py). Three gmsh refinements each.
 """
 
 import math
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import cached_surface, observed_orders
-from fluidsurf.solver.surface_report import surface_report
+from fluidsurf.solver.mesh.surface_report import surface_report
 
 SIZES = (0.2, 0.1, 0.05)
 SHAPES = {

@@ -1,5 +1,5 @@
 """The constraint error e = ||div_S v - V H|| (`div_error`) on fields whose exact e is 0,
-under refinement: div_S v from the 1-ring quadratic fits (solver/gradient_fit.py) must
+under refinement: div_S v from the 1-ring quadratic fits (solver/mesh/gradient_fit.py) must
 not cap e's order, as the lumped projection (`div_error_vertex`) does."""
 
 import json
@@ -10,8 +10,8 @@ import pytest
 from mpi4py import MPI
 
 from conftest import ROOT, cached_surface, mpirun_command, observed_orders, run_command
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.simulation import Simulation
 
 SIZES = (0.2, 0.14, 0.1, 0.07)
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.formula import MAX_DEPTH, MAX_LENGTH, parse_formula
-from fluidsurf.solver.scene import scene_from_dict
+from fluidsurf.solver.scene.formula import MAX_DEPTH, MAX_LENGTH, parse_formula
+from fluidsurf.solver.scene.scene import scene_from_dict
 
 KEY = "[initial] formula[0]"
 RNG = np.random.default_rng(3)

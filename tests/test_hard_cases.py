@@ -133,7 +133,7 @@ def test_a_non_convex_gmsh_file_runs_with_ale(tmp_path):
 
 def test_the_demo_scenes_of_the_hard_cases_are_valid():
     """Every hard-case scene loads and resolves to the ALE motion with fitted normals."""
-    from fluidsurf.solver.scene import load_scene
+    from fluidsurf.solver.scene.scene import load_scene
 
     for name in ("torus_evolving.toml", "large_deformation.toml", "oblate_vesicle.toml",
                  "fused_spheres.toml"):

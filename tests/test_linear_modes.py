@@ -10,7 +10,7 @@ from mpi4py import MPI
 
 from conftest import ROOT, cached_surface, run_command
 from fluidsurf.solver.exact import SphereMode
-from fluidsurf.solver.surface_report import gather_vertex_data
+from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 
 
 def load_demo():

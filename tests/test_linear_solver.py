@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fluidsurf.solver.block_lu import VertexBlockLU
-from fluidsurf.solver.linear_solver import MonolithicSolver
+from fluidsurf.solver.linear.block_lu import VertexBlockLU
+from fluidsurf.solver.linear.linear_solver import MonolithicSolver
 
 
 def matrix(n: int, theta: float) -> PETSc.Mat:
@@ -163,7 +163,7 @@ def test_refresh_every_step_factorises_each_new_matrix_once():
 
 
 def test_a_second_destroy_is_harmless():
-    """destroy drops the python PCs' implementation first (solver/linear_solver.py): on
+    """destroy drops the python PCs' implementation first (solver/linear/linear_solver.py): on
     an already destroyed solver there is nothing left to drop."""
     n = 40
     A = two_field_matrix(n, 0.3)
@@ -183,7 +183,7 @@ def test_fieldsplit_solves_a_failed_attempt_again_with_a_fresh_scalar_lu():
     some steps more; those steps are solved again after a fresh factorisation (their
     iterations are the failed attempt's plus the fresh solve's), and all answers are the
     direct ones."""
-    from fluidsurf.solver.linear_solver import LAGGED_SPLIT_ITERATIONS
+    from fluidsurf.solver.linear.linear_solver import LAGGED_SPLIT_ITERATIONS
 
     shifts = [float(k) for k in range(12)]
     split, factorizations, iterations = solve_sequence(shifts, "fieldsplit",
@@ -200,7 +200,7 @@ def test_fieldsplit_refreshes_a_drifting_scalar_lu_by_cost():
     """0.02 a step: the lagged iterations grow (5, 6, 7, ...); the scalar LU is refreshed
     once a lagged step costs more than the average step since it, before any attempt
     fails."""
-    from fluidsurf.solver.linear_solver import LAGGED_SPLIT_ITERATIONS
+    from fluidsurf.solver.linear.linear_solver import LAGGED_SPLIT_ITERATIONS
 
     shifts = [0.3 + 2e-2 * k for k in range(16)]
     split, factorizations, iterations = solve_sequence(shifts, "fieldsplit",
@@ -225,8 +225,8 @@ def test_fast_run_matches_the_direct_run_to_1e_8(method, scene):
     from mpi4py import MPI
 
     from conftest import ROOT
-    from fluidsurf.solver.scene import load_scene
-    from fluidsurf.solver.simulation import Simulation
+    from fluidsurf.solver.scene.scene import load_scene
+    from fluidsurf.solver.stepping.simulation import Simulation
 
     runs = {name: Simulation(load_scene(str(ROOT / "demos" / f"{scene}.toml"), [
         "surface.h=0.2", "time.tau=0.005", f'solver.method="{name}"']), MPI.COMM_SELF)

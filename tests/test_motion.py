@@ -5,7 +5,8 @@ import pytest
 from mpi4py import MPI
 
 from conftest import observed_orders
-from fluidsurf.solver.surfaces import SurfaceSpec, create_surface
+from fluidsurf.solver.mesh.surfaces import create_surface
+from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
 
 def fresh_sphere(h=0.05, radius=1.0):

@@ -1,4 +1,4 @@
-"""The cells' partition over the ranks (solver/metis.py, solver/surfaces.py): METIS's
+"""The cells' partition over the ranks (solver/linear/metis.py, solver/mesh/surfaces.py): METIS's
 k-way partition, balanced and the same in every run (dolfinx's default, PT-SCOTCH,
 gave a different partition in every run, and with it different rounding and GMRES
 iterations)."""
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, mpirun_command, run_command
-from fluidsurf.solver.metis import partition
+from fluidsurf.solver.linear.metis import partition
 
 
 def periodic_grid(m: int):

@@ -1,13 +1,13 @@
-"""Figures that say what they show: a run's plots (solver/plots.py) and the paper figures
-(solver/figures.py), checked on the matplotlib Figure objects the functions build."""
+"""Figures that say what they show: a run's plots (solver/output/plots.py) and the paper figures
+(solver/output/figures.py), checked on the matplotlib Figure objects the functions build."""
 
 import pathlib
 
 import numpy as np
 import pytest
 
-from fluidsurf.solver import figures, plots
 from fluidsurf.solver.errors import InputError
+from fluidsurf.solver.output import figures, plots
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENE = {"surface": {"kind": "perturbed-sphere", "h": 0.0468, "r0": 0.4},
@@ -122,7 +122,7 @@ def test_values_of_one_decade_stay_on_a_linear_axis():
 
 
 def test_plot_measures_writes_the_pngs_with_the_scene_in_the_title(tmp_path):
-    from fluidsurf.solver.scene import load_scene
+    from fluidsurf.solver.scene.scene import load_scene
 
     scene = load_scene(str(ROOT / "demos" / "killing.toml"))
     rows = [{key: float(values[i]) for key, values in measures(n=30).items()}

@@ -12,8 +12,8 @@ import pytest
 from mpi4py import MPI
 
 from conftest import ROOT, write_fused_spheres
-from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import load_scene
+from fluidsurf.solver.scene.scene import load_scene
+from fluidsurf.solver.stepping.run import run_scene
 
 FULL = ["viscous", "normal penalty", "inertia", "inextensibility", "bending", "area correction"]
 #: The converged preset's last term wherever V is solved for.

@@ -1,5 +1,5 @@
 """A surface at rest stays at rest: the rigid-mode projection of the normal forces
-(solver/simulation.py, `_remove_rigid_modes`; docs/momentum.md).
+(solver/stepping/simulation.py, `_remove_rigid_modes`; docs/momentum.md).
 
 The unit sphere with v = 0 and V = 0 is an equilibrium of the model. With H0 = 0 the
 Helfrich force vanishes on it; with H0 != 0 the pressure balances it. Its discrete
@@ -18,8 +18,8 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.simulation import Simulation
 
 
 def linear_momentum(simulation) -> float:

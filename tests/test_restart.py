@@ -15,8 +15,8 @@ import pytest
 
 from conftest import FLUIDSURF, run_command
 from fluidsurf.solver.errors import InputError, RunInterrupted
-from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import scene_from_dict
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.run import run_scene
 
 STEPS, STOP = 40, 20
 

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fluidsurf.solver.checks import curvature_mismatch
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.checks import curvature_mismatch
+from fluidsurf.solver.stepping.simulation import Simulation
 
 ELLIPSOID = {"kind": "ellipsoid", "h": 0.1, "a": 1.0, "b": 0.8, "c": 0.6}
 

@@ -8,8 +8,8 @@ import typing
 import pytest
 
 from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.scene import (PRESETS, SECTIONS, Output, Time, frame_counts, load_scene,
-                                    scene_from_dict, step_count)
+from fluidsurf.solver.scene.scene import (PRESETS, SECTIONS, Output, Time, frame_counts, load_scene,
+                                          scene_from_dict, step_count)
 
 DEMOS = pathlib.Path(__file__).resolve().parent.parent / "demos"
 
@@ -168,7 +168,7 @@ def test_bad_bending_and_H0_values(data, words):
 def test_the_scene_as_run_loads_again(tmp_path, data):
     """scene.toml of a run (every default filled) is itself a valid scene, reduced
     models included: keys that do not apply are left out rather than written."""
-    from fluidsurf.solver.run_output import scene_to_toml
+    from fluidsurf.solver.output.run_output import scene_to_toml
 
     scene = scene_from_dict(data)
     path = tmp_path / "scene.toml"
@@ -389,7 +389,7 @@ def test_petsc_options_naming_python_objects_are_refused(options, key):
         scene_from_dict({"solver": {"method": "petsc", "petsc_options": options}}, "bad.toml")
     message = str(error.value)
     for word in [f"bad.toml: [solver] petsc_options.{key} = {options[key]!r} is not allowed",
-                 "imports and calls", "fluidsurf.solver.block_lu.VertexBlockLU"]:
+                 "imports and calls", "fluidsurf.solver.linear.block_lu.VertexBlockLU"]:
         assert word in message, message
 
 
@@ -407,5 +407,6 @@ def test_petsc_options_that_read_or_write_files_are_refused(options, key):
 
 def test_petsc_options_of_the_solver_s_own_kinds_load():
     options = {"ksp_type": "fgmres", "fieldsplit_v_pc_type": "asm",
-               "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU"}
+               "fieldsplit_scalars_pc_python_type":
+                   "fluidsurf.solver.linear.block_lu.VertexBlockLU"}
     assert scene_from_dict({"solver": {"petsc_options": options}}).solver.petsc_options == options

@@ -1,4 +1,4 @@
-"""docs/scenes.md is what solver/scene_doc.py generates from the scene definitions now."""
+"""docs/scenes.md is what solver/scene/scene_doc.py generates from the scene definitions now."""
 
 import dataclasses
 import difflib
@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from fluidsurf.solver import scene_doc
-from fluidsurf.solver.scene import PRESETS, RANGES, SECTIONS, Model, Numerics
+from fluidsurf.solver.scene import scene_doc
+from fluidsurf.solver.scene.scene import PRESETS, RANGES, SECTIONS, Model, Numerics
 
 DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "scenes.md"
 

@@ -17,9 +17,10 @@ from mpi4py import MPI
 from conftest import FLUIDSURF, mpirun_command, observed_orders, run_command
 from fluidsurf.forms.common import Choices
 from fluidsurf.forms.tangential_velocity import viscous_form
-from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation, SimulationFailure
+from fluidsurf.solver.errors import SimulationFailure
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.run import run_scene
+from fluidsurf.solver.stepping.simulation import Simulation
 
 
 def simulate(scene_data: dict, t_end: float, every: int = 1):

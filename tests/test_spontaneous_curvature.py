@@ -23,8 +23,8 @@ from petsc4py import PETSc
 from conftest import cached_surface, observed_orders
 from fluidsurf.forms.measures import helfrich_energy
 from fluidsurf.forms.normal_velocity import helfrich_force, helfrich_lower_order
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.simulation import Simulation
 
 SIZES = (0.2, 0.1, 0.05)
 ELLIPSOID = dict(kind="ellipsoid", a=1.0, b=0.8, c=0.6, normals="exact")

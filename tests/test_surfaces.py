@@ -11,9 +11,10 @@ from mpi4py import MPI
 from conftest import FLUIDSURF, cached_surface, mpirun_command, run_command
 from fluidsurf import geometry
 from fluidsurf.solver.errors import InputError, SurfaceError
-from fluidsurf.solver.surface_report import REPORT_KEYS, ERROR_KEYS, surface_report
-from fluidsurf.solver.surfaces import (RawSurface, SurfaceSpec, build_raw_surface, create_surface,
-                                       read_surface_file, validate_surface)
+from fluidsurf.solver.mesh.surface_report import REPORT_KEYS, ERROR_KEYS, surface_report
+from fluidsurf.solver.mesh.surfaces import (RawSurface, build_raw_surface, create_surface,
+                                            read_surface_file, validate_surface)
+from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
 TETRAHEDRON_X = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRAHEDRON_CELLS = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
@@ -320,8 +321,8 @@ EARLIER_SCENE = ('[surface]\nkind = "perturbed-sphere"\nh = 0.25\n[time]\ntau = 
 
 
 def run_in_process(scene_text: str, folder: pathlib.Path) -> pathlib.Path:
-    from fluidsurf.solver.run import run_scene
-    from fluidsurf.solver.scene import load_scene
+    from fluidsurf.solver.scene.scene import load_scene
+    from fluidsurf.solver.stepping.run import run_scene
 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "scene.toml.in").write_text(scene_text)
@@ -486,7 +487,7 @@ def test_harmonic_sphere_scene_keys():
     """l and amplitude are [surface] keys (ints and floats checked like every key), and
     only a harmonic sphere's scene carries them (a sphere's scene.toml, and its state's
     fingerprint, are those of before)."""
-    from fluidsurf.solver.scene import scene_from_dict
+    from fluidsurf.solver.scene.scene import scene_from_dict
 
     base = {"surface": {"kind": "harmonic-sphere", "h": 0.2},
             "time": {"tau": 0.01, "t_end": 0.1}}

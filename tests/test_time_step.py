@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fluidsurf.solver.run import run_scene
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.time_step import SAFETY, StepSizeController
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.run import run_scene
+from fluidsurf.solver.stepping.time_step import SAFETY, StepSizeController
 
 
 @pytest.mark.parametrize("tolerance", [1e-2, 1e-3])

@@ -1,6 +1,6 @@
 """The enclosed-volume constraint ([model] volume = "multiplier" | "penalty").
 
-The multiplier is a bordered system solved with one factorisation (solver/simulation.py):
+The multiplier is a bordered system solved with one factorisation (solver/stepping/simulation.py):
 its constraint sum_i c_i V_i = (Vol0 - Vol)/tau must hold to solver tolerance every step,
 and the volume then deviates only by the O(tau^2) curvature of one explicit move.
 """
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fluidsurf.solver.scene import scene_from_dict
-from fluidsurf.solver.simulation import Simulation
+from fluidsurf.solver.scene.scene import scene_from_dict
+from fluidsurf.solver.stepping.simulation import Simulation
 
 ELLIPSOID = {"kind": "ellipsoid", "h": 0.2, "a": 1.0, "b": 0.8, "c": 0.6}
 

@@ -1,4 +1,4 @@
-"""A run's ParaView series (solver/vtk_output.py) read by VTK, ParaView and meshio: one
+"""A run's ParaView series (solver/formats/vtk.py) read by VTK, ParaView and meshio: one
 piece per rank listed once, plain triangles, the fields, the times of measures.csv, the
 index complete after every frame; read_frame / read_series, and bad files refused."""
 
@@ -14,7 +14,7 @@ import pytest
 
 from conftest import FLUIDSURF, mpirun_command, run_command
 from fluidsurf.solver.errors import SurfaceError
-from fluidsurf.solver.vtk_output import read_frame, read_series, write_vtu
+from fluidsurf.solver.formats.vtk import read_frame, read_series, write_vtu
 
 SCENE = ('[surface]\nkind = "perturbed-sphere"\nh = 0.25\nr0 = 0.4\n[time]\ntau = 0.01\n'
          't_end = 0.05\n[output]\nevery = 2\nplots = false\n')
@@ -47,8 +47,8 @@ def serial_run(tmp_path_factory):
     lists right after the frame (what a kill at that moment would leave)."""
     from mpi4py import MPI
 
-    from fluidsurf.solver.run import run_scene
-    from fluidsurf.solver.scene import load_scene
+    from fluidsurf.solver.scene.scene import load_scene
+    from fluidsurf.solver.stepping.run import run_scene
 
     folder = tmp_path_factory.mktemp("vtk")
     (folder / "scene.toml").write_text(SCENE)

@@ -6,7 +6,7 @@ system matrix at every set-up, i.e. every step: v*'s diagonal block for its ILU 
 both groups' row blocks for the sweep's residuals. On two ranks at 13k vertices that
 took 13.5 ms of a 190 ms step (serially 4 ms of 250): the parallel extraction does not
 halve, and it was the largest fixed cost of the parallel step (docs/performance.md).
-Here the fast assembly (solver/cell_assembly.py) fills these matrices itself in the
+Here the fast assembly (solver/assembly/cell_assembly.py) fills these matrices itself in the
 same cell loop: serially the row blocks are views of the interleaved CSR matrix's own
 arrays; in parallel each group's row block is assembled from the cell loop's values
 (COO), and the system matrix is the two row blocks stacked (stacked_rows). v*'s block
@@ -29,7 +29,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from fluidsurf.solver.errors import SolverFailure
-from fluidsurf.solver.petsc_capi import local_value_arrays
+from fluidsurf.solver.linear.petsc_capi import local_value_arrays
 
 
 class SplitRows:
@@ -55,7 +55,7 @@ class SplitRows:
         self._matrix = matrix
         self._live = live
         # PETSc 3.18's MPIAIJ submatrix can go wrong when the row and column IS are one
-        # object (solver/linear_solver.py, VertexInterleaving): separate equal ones.
+        # object (solver/linear/linear_solver.py, VertexInterleaving): separate equal ones.
         self._columns = tuple(group.duplicate() for group in groups)
         # The scalar row block's own rows (its local range), to take its scalar columns.
         start, end = row_blocks[1].getOwnershipRange()
@@ -269,7 +269,7 @@ class BlockSweep:
 
     def apply(self, pc: PETSc.PC, x: PETSc.Vec, y: PETSc.Vec) -> None:
         # The sub-solves write into vectors of their own: a sub-vector (a view) lacks
-        # operations a sub-PC may use (VecPermute in solver/block_lu.py).
+        # operations a sub-PC may use (VecPermute in solver/linear/block_lu.py).
         v_group, scalar_group = self.split.groups
         v_rows, scalar_rows = self.split.row_blocks
         w, z_v, z_s, d_v = self._w, self._z_v, self._z_s, self._d_v

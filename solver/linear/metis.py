@@ -2,8 +2,8 @@
 of PETSc's SuiteSparse and of gmsh; petsc4py and dolfinx do not expose it):
 
 - nested_dissection: the fill-reducing vertex order of the scalar block's LU
-  (solver/block_lu.py);
-- partition: the cells' k-way partition over the ranks (solver/surfaces.py), which,
+  (solver/linear/block_lu.py);
+- partition: the cells' k-way partition over the ranks (solver/mesh/surfaces.py), which,
   unlike dolfinx's default (PT-SCOTCH, a different partition in every run even with its
   seed fixed), is the same in every run.
 

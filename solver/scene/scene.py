@@ -2,7 +2,7 @@
 
     [surface]    kind, h, shape parameters or path (and frame_time), normals  (SurfaceSpec)
     [initial]    velocity = "zero" | "killing" | "formula", axis, angular_velocity, formula
-                 (three formulas of x, y, z, checked by solver/formula.py: never eval'd)
+                 (three formulas of x, y, z, checked by solver/scene/formula.py: never eval'd)
     [model]      Re, Be, omega_t, omega_a, surface, flow, bending, H0, volume, omega_v
     [numerics]   preset = "converged" | "paper", then any single choice overridden
     [time]       tau, t_end, adaptive, tolerance, tau_min, tau_max, max_steps
@@ -10,7 +10,7 @@
     [solver]     method, rtol, refactor_iterations, petsc_options
     [checks]     enabled, min_quality, max_normal_drift_deg, max_area_error,
                  max_volume_error, max_curvature_mismatch, warn_fraction,
-                 self_intersection   (solver/checks.py:
+                 self_intersection   (solver/stepping/checks.py:
                  a run whose surface breaks down stops with status "failed")
 
 Unknown sections and keys, wrong types, out-of-range values and non-finite floats
@@ -23,7 +23,7 @@ keys that contradict each other (listed in `check_model_conflicts`) raise InputE
 naming both keys. A run that would take more than [time] max_steps steps or write more
 than [output] max_frames measures rows or surface frames is refused as well
 (`step_count`, `frame_counts`). Nothing read from a scene reaches eval, exec, pickle
-or a shell: formulas are checked syntax trees (solver/formula.py), and a [solver]
+or a shell: formulas are checked syntax trees (solver/scene/formula.py), and a [solver]
 petsc_options value that would make petsc4py import and call a Python object must be
 one of PETSC_PYTHON_TYPES; options that would make PETSc read or write a file are refused.
 """
@@ -40,10 +40,9 @@ import tomllib
 import types
 import typing
 
-from fluidsurf.solver.checks import Checks
 from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.formula import Formula, parse_formula
-from fluidsurf.solver.surfaces import SurfaceSpec
+from fluidsurf.solver.scene.formula import Formula, parse_formula
+from fluidsurf.solver.scene.surface_spec import SurfaceSpec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,7 +54,7 @@ class Initial:
         axis: the rotation axis of "killing", three finite numbers, not all zero.
         angular_velocity: of "killing".
         formula: with "formula", the three components of v as formulas of the vertex
-            coordinates x, y, z (solver/formula.py, checked when the scene is loaded,
+            coordinates x, y, z (solver/scene/formula.py, checked when the scene is loaded,
             evaluated without eval): numbers, x, y, z, pi, e, + - * / ** %, comparisons
             (< <= > >= == != give 1 or 0), and the functions sin cos tan arcsin arccos
             arctan sinh cosh tanh exp log sqrt abs, arctan2(a, b), minimum(a, b),
@@ -65,7 +64,7 @@ class Initial:
     velocity: str = "zero"                     # zero | killing | formula
     axis: tuple = (0.0, -1.0, 0.0)             # killing: v = angular_velocity * axis x X
     angular_velocity: float = 1.0
-    formula: tuple = ("0", "0", "0")           # formulas of x, y, z (solver/formula.py)
+    formula: tuple = ("0", "0", "0")           # formulas of x, y, z (solver/scene/formula.py)
 
     def formulas(self) -> tuple[Formula, Formula, Formula]:
         """The three formulas, checked (keys "[initial] formula[0]" ... in messages).
@@ -137,7 +136,7 @@ class Numerics:
         inertia: "oseen" | "newton".
         mesh_motion: "normal" (vertices move with V nu, the paper's motion) | "ale"
             (with V nu + w, w the tangential slide of least Dirichlet energy after the
-            normal move, solver/mesh_motion.py, and the ALE terms in the equations,
+            normal move, solver/mesh/mesh_motion.py, and the ALE terms in the equations,
             forms/normal_velocity.py).
         mesh_relaxation_rate: with "ale", the rate (per unit time) at which the slide
             pulls every triangle towards an equilateral shape, against the conformal
@@ -151,7 +150,8 @@ class Numerics:
         roughness_control: add to the recovered mean curvature H its grid-scale part
             as a quadric fit sees it, H_fit - ring_average(H_fit), with H_fit the mean
             curvature of each vertex's 1-ring quadric fit through the vertex
-            (VertexGeometry.grid_scale_curvature). The recovered H averages triangle
+            (solver/mesh/vertex_geometry.py,
+            VertexGeometry.grid_scale_curvature). The recovered H averages triangle
             gradients of the normal and does not see a roughness of the positions at
             the grid scale, so without it nothing resists that roughness and it grows
             step by step, fastest under a volume constraint (docs/mesh_motion.md,
@@ -196,7 +196,7 @@ PRESETS = {
 
 @dataclasses.dataclass(frozen=True)
 class Time:
-    """Time stepping: uniform tau, or adaptive from tau (solver/time_step.py).
+    """Time stepping: uniform tau, or adaptive from tau (solver/stepping/time_step.py).
 
     Attributes:
         tau: the time step (adaptive: the first step, within [tau_min, tau_max]).
@@ -255,7 +255,7 @@ class Solver:
             is cheaper or GMRES needs more than `refactor_iterations`), "direct" (MUMPS LU
             every step, the reference) or "petsc" (only `petsc_options`, prefix-free
             options). The GMRES methods give the direct answer to rtol (the residual's);
-            solver/linear_solver.py has the measurements behind the choice.
+            solver/linear/linear_solver.py has the measurements behind the choice.
         rtol: the relative residual tolerance of GMRES; unset, the method's DEFAULT_RTOL,
             1e-10 for a method without one.
         refactor_iterations: with "lagged-lu", the most GMRES iterations on the lagged
@@ -283,6 +283,108 @@ class Solver:
 #: at 1e-10 a 40-step Killing run drifts 2e-7 from the direct one (p), at 1e-12 2e-9
 #: (tests/test_linear_solver.py), for one or two more iterations a step.
 DEFAULT_RTOL = {"fieldsplit": 1e-12}
+
+
+@dataclasses.dataclass(frozen=True)
+class Checks:
+    """Thresholds of the surface checks (`[checks]`), from measured runs.
+
+    Attributes:
+        enabled: false turns every check off (the non-finite values too), e.g. to look at
+            a run past its breakdown.
+        min_quality: the smallest triangle quality q = 4 sqrt(3) |T| / sum l^2 allowed
+            (1 = equilateral; `fluidsurf surface` reports the same minimum). 0 turns it off.
+        max_normal_drift_deg: the largest angle allowed between the normal field of the
+            scheme and the angle-weighted vertex normal of the mesh (`normal_drift_deg`).
+        max_area_error: the largest |A - A0| / A0 allowed where the area is held (a
+            pressure on an evolving surface, or the area penalty).
+        max_volume_error: the largest |Vol - Vol0| / Vol0 allowed with [model] volume =
+            "multiplier" or "penalty".
+        max_curvature_mismatch: the largest ||Lap_S X - H nu|| / ||H|| allowed
+            (`curvature_mismatch`, measures.csv): the triangulation's own curvature
+            vector against the scheme's recovered curvature. Their parting is a
+            roughness of the positions at the grid scale that the recovered curvature,
+            and so the bending energy, does not see; once it is O(1) the bending energy
+            no longer describes the surface (it falls below the least energy of any
+            closed surface of the genus). 0 turns it off.
+        warn_fraction: one warning per check once a value passes warn_fraction x a
+            maximum, or a minimum / warn_fraction (1: no warnings).
+        self_intersection: at every output step (`check_measures`), fail if two
+            triangles that are not neighbours intersect: a fold through the surface, which
+            the per-cell checks cannot see (a vertex pushed through the opposite side
+            keeps its triangles' quality and orientation). Gathered on rank 0, checked by
+            CGAL; measured 2026-12-18 on one process (2 shared cores): the search alone
+            3.8 / 15 / 77 ms on gmsh spheres at h = 0.1 / 0.05 / 0.025 (3,086 / 12,096 /
+            47,852 cells); on perturbed_sphere at the paper's h = 4.68e-2 (13,808 cells)
+            gather and search 18 ms against 0.075 s per step, i.e. 2.4 % of the run
+            with output.every = 10 (24 % at every = 1). false turns it off.
+
+    Inverted triangles (a cell whose unit normal has a negative dot product with its
+    normal at the previous step) and non-finite x, V, v, p are always failures.
+
+    Why these values, measured 2026-12-18 with `OPENBLAS_NUM_THREADS=1 fluidsurf run
+    SCENE --out DIR --overwrite --quiet --set surface.h=H --set time.t_end=T --set
+    output.every=1 --set checks.enabled=false [--set ...]` (every step's measures.csv
+    row; converged preset, normal-only mesh motion, unless said; q = minimum quality,
+    drift in degrees):
+
+    healthy runs                                        min q   max drift  area / volume
+    perturbed_sphere h = 0.1, t = 5 (t = 40: the same)  0.420   3.9        6.3e-5 / -
+    perturbed_sphere h = 0.15, t = 5                    0.604   8.9        6.3e-5 / -
+    perturbed_sphere h = 0.2, t = 5                     0.491   11.5       5.9e-5 / -
+    killing h = 0.1 / 0.15, t = 5                       0.480   0.93 / 1.0 6.9e-7 / -
+    torus_evolving h = 4.68e-2, t = 1                   0.223   4.5        4.2e-6 / -
+    torus_evolving h = 0.1, t = 1                       0.22    11.7       -
+    no_flow h = 0.1, t = 5 (area by the penalty alone)  0.445   3.8        4.3e-2 / -
+    volume_constraint h = 0.15, t = 10, "penalty"       0.672   10.1       1.7e-4 / 5.3e-2
+    spontaneous_curvature / no_bending h = 0.1          0.411 / 0.480  3.9 / 1.0
+
+    broken runs                                  first past the default    then
+    perturbed_sphere h = 0.1, preset "paper"     drift 22.6 at t = 0.485   q < 0.1 at t = 1.0,
+                                                 (14.2 at t = 0.466)       area +10 % at 1.3,
+                                                                           +3800 % at t = 4
+    the same at h = 4.68e-2 (the paper's h)      drift 21.3 at t = 0.936   sigma_S grows from
+                                                                           t = 0.9, q < 0.1 at
+                                                                           1.42, area 11x at 3
+    perturbed_sphere h = 0.1, tau = 0.05         q 0.097 at t = 0.5        q 0.073 at t = 1.25
+                                                 (0.117 at t = 0.45)       (drift <= 10.4)
+    torus_evolving h = 0.1, t = 4                drift 20.1 at t = 1.333   q < 0.1 at 1.79,
+                                                                           1e-4 at t = 3
+    perturbed_sphere h = 0.2, t = 40             drift > 20 at t = 14.5    q < 0.3 at 15.7,
+                                                                           KSP fails at 22.1
+
+    The curvature mismatch ||Lap_S X - H nu|| / ||H|| (measured 2026-12-18, the same
+    way, converged preset; docs/mesh_motion.md, "Grid-scale wrinkling"): 0.05-0.09 on
+    gmsh's meshes at t = 0, the cotangent curvature's own error. Healthy runs:
+    perturbed_sphere h = 0.1 0.28 at t = 4 and 0.45 at t = 40 (slowly growing; the
+    quality stays 0.434), h = 0.15, tau = 0.01 0.20 at t = 1; torus_evolving h = 4.68e-2
+    0.21 at t = 4; killing h = 0.1 about 0.07 at t = 10. Wrinkling runs, whose shapes are
+    lost (the bending energy falls below the least of their genus): volume_constraint
+    (h = 0.1, without its roughness control) 0.27 at t = 4, 0.58 at t = 6, 1 at t = 7.4;
+    torus_evolving at h = 0.1 0.46 at t = 3.1, 0.72 at t = 4.7, 1 at t = 5.8;
+    oblate_vesicle 0.52 at t = 8.2, 0.87 at t = 9.4, 1 at t = 9.8; the paper preset's
+    breakdown passes 0.7 at t = 0.37, before its drift. max_curvature_mismatch = 1 stops
+    them where the energy no longer describes the surface, and warns at 0.7.
+
+    So min_quality = 0.1 (below the 0.3 a good run keeps; the healthy runs stay above
+    0.41, the torus at t = 1 at 0.22: q = 0.1 is a sliver with a 5 degree angle)
+    stops the large step, and max_normal_drift_deg = 20 (healthy: below 9 at h <= 0.15,
+    11.7 for the torus at h = 0.1 and t = 1) stops the paper preset where its sigma_S
+    starts to grow again, well before its area runs away, and the torus where its
+    triangles start to collapse. The area and volume thresholds are backstops above
+    what a penalty holds (4.3e-2 and 5.3e-2; the multipliers and the area correction
+    hold 1e-5). With warn_fraction = 0.7 the warnings come at drift 14 (paper preset
+    t = 0.47, torus t = 1.09) and q = 0.143 (tau = 0.05: step 9, t = 0.45).
+    """
+
+    enabled: bool = True
+    min_quality: float = 0.1
+    max_normal_drift_deg: float = 20.0
+    max_area_error: float = 0.1
+    max_volume_error: float = 0.1
+    max_curvature_mismatch: float = 1.0
+    warn_fraction: float = 0.7
+    self_intersection: bool = True
 
 
 @dataclasses.dataclass(frozen=True)
@@ -464,7 +566,7 @@ def _check_initial(source: str, values: dict, overrides: dict) -> None:
 #: The Python objects a [solver] petsc_options value may name (petsc4py imports the
 #: module an option such as pc_python_type names and calls the object: any other value
 #: would run code from a scene file).
-PETSC_PYTHON_TYPES = ("fluidsurf.solver.block_lu.VertexBlockLU",)
+PETSC_PYTHON_TYPES = ("fluidsurf.solver.linear.block_lu.VertexBlockLU",)
 
 
 #: petsc_options that read or write files wherever their value says (a viewer such as

@@ -165,7 +165,7 @@ class SurfaceSeries:
 
     Args:
         directory: the folder of the files (it must exist on every rank's file system).
-        surface: a Surface (solver/surfaces.py): its mesh, vertex geometry and partition.
+        surface: a Surface (solver/mesh/surfaces.py): its mesh, vertex geometry and partition.
         name: the files' stem (`surface` gives surface.pvd, surface000000.pvtu,
             surface_p0_000000.vtu).
 

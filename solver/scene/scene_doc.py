@@ -1,6 +1,6 @@
 """docs/scenes.md, generated from the scene definitions: every key of every section.
 
-    .venv/bin/python -m fluidsurf.solver.scene_doc > docs/scenes.md
+    .venv/bin/python -m fluidsurf.solver.scene.scene_doc > docs/scenes.md
 
 Everything in the page comes from the code: the sections and their dataclasses
 (`SECTIONS`), each field's name, type annotation and default, the "Attributes:" entries
@@ -24,13 +24,13 @@ import textwrap
 import types
 import typing
 
-from fluidsurf.solver import scene as scene_module
-from fluidsurf.solver import surfaces
+from fluidsurf.solver.scene import scene as scene_module
+from fluidsurf.solver.scene import surface_spec
 
 #: The command that writes docs/scenes.md, named in the page and by the test.
-COMMAND = ".venv/bin/python -m fluidsurf.solver.scene_doc > docs/scenes.md"
+COMMAND = ".venv/bin/python -m fluidsurf.solver.scene.scene_doc > docs/scenes.md"
 
-#: TOML's names of the value types a scene key may have (`_coerce` in solver/scene.py).
+#: TOML's names of the value types a scene key may have (`_coerce` in solver/scene/scene.py).
 TOML_TYPES = {str: "string", float: "float", int: "integer", bool: "boolean",
               tuple: "array", dict: "table"}
 
@@ -175,14 +175,15 @@ def with_constants(text: str, module) -> str:
 
 
 def _surface_allowed(key: str) -> str | None:
-    """What [surface] allows of a key where a constant of solver/surfaces.py says it; the
-    other conditions (checked in `SurfaceSpec.__post_init__`) are in the descriptions."""
+    """What [surface] allows of a key where a constant of solver/scene/surface_spec.py says
+    it; the other conditions (checked in `SurfaceSpec.__post_init__`) are in the
+    descriptions."""
     if key == "kind":
-        return " | ".join(surfaces.KINDS)
+        return " | ".join(surface_spec.KINDS)
     if key == "normals":
-        return " | ".join(surfaces.NORMAL_SOURCES)
+        return " | ".join(surface_spec.NORMAL_SOURCES)
     if key == "l":
-        degrees = surfaces.HARMONIC_DEGREES
+        degrees = surface_spec.HARMONIC_DEGREES
         return f"an integer {degrees[0]} <= l <= {degrees[-1]}"
     return None
 
@@ -321,7 +322,7 @@ def _resolution() -> list[str]:
 
 
 def _validation() -> list[str]:
-    """The paragraphs of solver/scene.py's docstring that are not its section list."""
+    """The paragraphs of solver/scene/scene.py's docstring that are not its section list."""
     lines = inspect.cleandoc(scene_module.__doc__).splitlines()[1:]
     out = []
     for paragraph in _paragraphs([line for line in lines if not line.startswith(" ")]):
@@ -340,8 +341,8 @@ def generate(sections: dict | None = None, ranges: dict | None = None,
                 field.name for field in dataclasses.fields(sections[section])}:
             raise SceneDocError(f"RANGES[({section!r}, {key!r})]: no such scene key")
     lines = ["# Scene files", "",
-             "<!-- Generated from the scene definitions (solver/scene.py, solver/surfaces.py,",
-             f"     solver/checks.py); do not edit. Regenerate: {COMMAND} -->", ""]
+             "<!-- Generated from the scene definitions (solver/scene/scene.py and",
+             f"     solver/scene/surface_spec.py); do not edit. Regenerate: {COMMAND} -->", ""]
     lines += _wrap("A scene is a TOML file of the sections below; every key may be left out "
                    "and then takes its default. `fluidsurf run SCENE.toml --set "
                    "section.key=value` sets a key from the command line (the value read as "

@@ -7,7 +7,7 @@ shows can be tested on the object; the demos run the simulations, save what the
 figure needs in the output folder and write the PNG. Each figure has a title naming the
 scene file and its key parameters (Re, Be, h, tau, preset), labelled axes with the
 quantities' definitions, log axes where a quantity spans more than two decades
-(solver/plots.py's rule), legends wherever there are several lines, a colour bar for
+(solver/output/plots.py's rule), legends wherever there are several lines, a colour bar for
 time in slice plots, and panels of the paper's error measure e(t) = ||div_S v - V H||
 and of the mesh checks (minimum triangle quality, normal drift) with the scene's
 [checks] thresholds.
@@ -22,10 +22,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from fluidsurf.solver.plots import (TIME_LABEL, as_columns, column_label, draw_lines,
-                                    new_figure, scene_parameters, scene_title, set_title,
-                                    threshold_line)
-from fluidsurf.solver.scene import Scene, load_scene
+from fluidsurf.solver.logs import quiet_logging
+from fluidsurf.solver.output.plots import (TIME_LABEL, as_columns, column_label, draw_lines,
+                                           new_figure, scene_parameters, scene_title,
+                                           set_title, threshold_line)
+from fluidsurf.solver.scene.scene import Scene, load_scene
 
 #: The --quick size every figure demo uses (CI): coarse mesh, large step, short time.
 QUICK_OVERRIDES = ["surface.h=0.2", "time.tau=0.01", "output.every=5"]
@@ -40,8 +41,6 @@ def demo_parser(doc: str, plot_only: bool = True, overrides: bool = True
     """The options every figure demo has: --quick, --preset, --out, --t-end, --overwrite,
     and (unless turned off) --set and --plot-only. --help shows the whole docstring (what
     the figure shows, the runtime)."""
-    from fluidsurf.solver.cli import quiet_logging
-
     quiet_logging()
     parser = argparse.ArgumentParser(description=doc,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -90,12 +89,12 @@ def check_run_folders(args, folders: Sequence[pathlib.Path], program: str, comm=
     --overwrite given (as `fluidsurf run --out`); otherwise print the error and exit 2.
     With --plot-only, every folder must hold a run instead."""
     from fluidsurf.solver.errors import InputError
-    from fluidsurf.solver.run_output import check_output_folder
+    from fluidsurf.solver.output.run_output import check_output_folder
 
     try:
         for folder in folders:
             if getattr(args, "plot_only", False):
-                from fluidsurf.solver.run_loader import load_run
+                from fluidsurf.solver.output.run_loader import load_run
 
                 load_run(folder)
             else:
@@ -133,8 +132,8 @@ def columns(rows: list[dict]) -> dict[str, np.ndarray]:
 
 
 def run_measures(folder) -> dict[str, np.ndarray]:
-    """measures.csv of a run folder as {column: array} (solver/run_loader.py)."""
-    from fluidsurf.solver.run_loader import load_run
+    """measures.csv of a run folder as {column: array} (solver/output/run_loader.py)."""
+    from fluidsurf.solver.output.run_loader import load_run
 
     return load_run(folder).measures
 
@@ -254,7 +253,7 @@ def sweep_figure(sweeps: Mapping[str, Sequence[tuple]], title: str,
     "Be": ...}): sigma_S against t (log), the power spectrum of sigma_S / <sigma_S>
     (log-log), e(t), the minimum triangle quality and the normal drift, a line per value;
     no_flow: the "no flow" run (dashed, in the sigma_S panels)."""
-    from fluidsurf.solver.analysis import power_spectrum
+    from fluidsurf.solver.output.analysis import power_spectrum
 
     names = list(sweeps)
     figure, axes = new_figure(5, len(names), width=4.3, height=3.9)
@@ -340,8 +339,8 @@ def work_precision_figure(points: Mapping[tuple, Sequence[tuple]], keys: Sequenc
 
 
 def save(figure, path, dpi: int = 110) -> pathlib.Path:
-    """Write a figure (solver/plots.py's save_figure)."""
-    from fluidsurf.solver.plots import save_figure
+    """Write a figure (solver/output/plots.py's save_figure)."""
+    from fluidsurf.solver.output.plots import save_figure
 
     return save_figure(figure, path, dpi)
 

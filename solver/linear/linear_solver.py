@@ -4,7 +4,7 @@ Methods (scene [solver] method):
     direct     MUMPS LU of every step's matrix (the reference).
     fieldsplit (the default where there is a tangential velocity) GMRES on the current
                matrix, right-preconditioned by a symmetric block Gauss-Seidel sweep
-               (v*, scalars, v*; solver/block_sweep.py, its blocks kept current by
+               (v*, scalars, v*; solver/linear/block_sweep.py, its blocks kept current by
                the fast assembly) over two groups of each vertex's unknowns: the
                tangential velocity v* (ILU(1), rebuilt every step; on several ranks on
                overlapping blocks, one per rank) and the scalar fields V, p, H (an
@@ -12,7 +12,7 @@ Methods (scene [solver] method):
                costs more than the average step since that factorisation, or when
                GMRES does not converge within LAGGED_SPLIT_ITERATIONS). The scalar LU
                is PETSc's LU of vertex blocks in METIS's nested-dissection order
-               (solver/block_lu.py); on several ranks it is one per rank, on blocks
+               (solver/linear/block_lu.py); on several ranks it is one per rank, on blocks
                that overlap by SCALAR_OVERLAP layers of vertices (ASM), so the scalar
                solve is exact only on one rank. Measured on a
                transient matrix at the paper's resolution (one core): the scalar block
@@ -58,9 +58,9 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fluidsurf.solver.block_sweep import BlockSweep, SplitRows
 from fluidsurf.solver.errors import SolverFailure
-from fluidsurf.solver.petsc_capi import local_value_arrays
+from fluidsurf.solver.linear.block_sweep import BlockSweep, SplitRows
+from fluidsurf.solver.linear.petsc_capi import local_value_arrays
 
 
 @dataclasses.dataclass
@@ -86,16 +86,16 @@ MAX_BACKOFF = 32
 #: (and the step solved again), and with a fresh one before the solve has failed.
 LAGGED_SPLIT_ITERATIONS = 30
 FRESH_SPLIT_ITERATIONS = 200
-#: fieldsplit's sub-solvers (solver/block_sweep.py), preonly KSPs under the prefixes
+#: fieldsplit's sub-solvers (solver/linear/block_sweep.py), preonly KSPs under the prefixes
 #: fieldsplit_v_ and fieldsplit_scalars_ of the solver's (scene petsc_options override).
 #: One rank: v* by ILU(1); the scalar block by PETSc's LU of vertex blocks in METIS's
-#: nested-dissection order (solver/block_lu.py: its triangular solve, paid every
+#: nested-dissection order (solver/linear/block_lu.py: its triangular solve, paid every
 #: iteration, is 5x faster than MUMPS's).
 SERIAL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "ilu",
     "fieldsplit_v_pc_factor_levels": 1,
     "fieldsplit_scalars_pc_type": "python",
-    "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU",
+    "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.linear.block_lu.VertexBlockLU",
 }
 #: Several ranks: v* by ILU(1) on one block per rank overlapping by one layer of vertices
 #: (without the overlap, block Jacobi, 2 ranks need 19 iterations where 1 needs 12.5;
@@ -115,7 +115,7 @@ PARALLEL_SPLIT_OPTIONS = {
     "fieldsplit_scalars_pc_type": "asm",
     "fieldsplit_scalars_pc_asm_overlap": SCALAR_OVERLAP,
     "fieldsplit_scalars_sub_pc_type": "python",
-    "fieldsplit_scalars_sub_pc_python_type": "fluidsurf.solver.block_lu.VertexBlockLU",
+    "fieldsplit_scalars_sub_pc_python_type": "fluidsurf.solver.linear.block_lu.VertexBlockLU",
 }
 
 
@@ -135,7 +135,7 @@ class VertexInterleaving:
     group's unknowns vertex by vertex, then the next group's (default: one group of all
     fields). fieldsplit groups v* apart from the scalar fields: each group is then a
     contiguous range of a rank's rows, so that serially its row block is a slice of the
-    CSR arrays (solver/cell_assembly.py), and a block that is extracted (the scalar
+    CSR arrays (solver/assembly/cell_assembly.py), and a block that is extracted (the scalar
     block at its LU's refreshes; every block without the fast assembly) comes out 2.6x
     faster than the same rows spread through every vertex (at the paper's resolution,
     one core: four submatrices 4.3 against 11.6 ms; at 13k vertices 8.8 against 22.8 ms
@@ -184,7 +184,7 @@ class VertexInterleaving:
         self.columns = self.rows.duplicate()
         self.matrix = A.createSubMatrix(self.rows, self.columns)
         # Serial: a CSR matrix on arrays of our own, so that values (the CSR value array)
-        # can be assembled into directly (solver/cell_assembly.py). None in parallel.
+        # can be assembled into directly (solver/assembly/cell_assembly.py). None in parallel.
         self.values = None
         if A.getComm().getSize() == 1:
             indptr, indices, values = self.matrix.getValuesCSR()
@@ -282,7 +282,7 @@ class VertexInterleaving:
 
 
 #: One-rank solvers not yet destroyed. PETSc objects still alive when the interpreter
-#: finalises are destroyed later, by PetscFinalize; a python PC (solver/block_lu.py, the
+#: finalises are destroyed later, by PetscFinalize; a python PC (solver/linear/block_lu.py, the
 #: one-rank default) in them then calls into a finalised interpreter and crashes the
 #: exit. So they go before it. Not on several ranks: a destroy is collective there, and
 #: the ranks' garbage collectors free objects in different orders (a rank destroying
@@ -468,7 +468,7 @@ class MonolithicSolver:
             operations = self._comm.allreduce(operations, op=MPI.MAX)
         return operations
 
-    # -- what a restart carries (solver/restart.py) ------------------------------------
+    # -- what a restart carries (solver/formats/state.py) ------------------------------------
 
     def policy_state(self) -> tuple[list[int], list[float], np.ndarray | None]:
         """Everything the next steps' decisions and results depend on: the counters

@@ -17,9 +17,9 @@ coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
 - Parallel: the rows of ghost vertices belong to other ranks, so the entries are
   summed into a value array of the rank's distinct (row, column) pairs and handed to
   PETSc's COO assembly (MatSetValuesCOO: the exchange of ghost rows planned once by
-  MatSetPreallocationCOO; solver/petsc_capi.py, as petsc4py 3.18 does not wrap them).
+  MatSetPreallocationCOO; solver/linear/petsc_capi.py, as petsc4py 3.18 does not wrap them).
 
-- fieldsplit's blocks (solver/block_sweep.py: each group's row block and v*'s diagonal
+- fieldsplit's blocks (solver/linear/block_sweep.py: each group's row block and v*'s diagonal
   block), which PCFIELDSPLIT extracted from the matrix every step (13.5 ms a step on 2
   ranks at 13k vertices): serially the row blocks share the CSR arrays' memory; in
   parallel they are COO-assembled in place of the whole matrix (their values are
@@ -42,8 +42,8 @@ from dolfinx import cpp, fem
 from petsc4py import PETSc
 
 from fluidsurf import geometry as geometry_kernels
-from fluidsurf.solver.block_sweep import SplitRows, VertexBlockCopy, stacked_rows
-from fluidsurf.solver.petsc_capi import coo_matrix, ffi, set_coo_values
+from fluidsurf.solver.linear.block_sweep import SplitRows, VertexBlockCopy, stacked_rows
+from fluidsurf.solver.linear.petsc_capi import coo_matrix, ffi, set_coo_values
 
 
 class FastAssemblyUnsupported(ValueError):
@@ -100,7 +100,7 @@ class InterleavedCellAssembler:
     `spaces` are the fields' spaces, in the block order that `interleaving` was built
     with (which numbers each vertex's unknowns: VertexInterleaving.global_index).
     split: also keep the blocks of fieldsplit's sweep current (`split_rows`, for the
-    interleaving's two groups of rows: solver/block_sweep.py): serially the row blocks
+    interleaving's two groups of rows: solver/linear/block_sweep.py): serially the row blocks
     are views of the matrix's arrays; in parallel only they are assembled (COO), and
     `matrix` is their stack; v*'s block and the scalar rows' v* columns are gathered
     from the row blocks (VertexBlockCopy).
@@ -275,7 +275,7 @@ class InterleavedCellAssembler:
 
 def _vertex_block_copies(row_blocks, interleaving) -> tuple[VertexBlockCopy, VertexBlockCopy]:
     """v*'s diagonal block and the scalar rows' v* columns, gathered from the groups'
-    row blocks in vertex blocks (solver/block_sweep.py)."""
+    row blocks in vertex blocks (solver/linear/block_sweep.py)."""
     v_per_vertex, scalars_per_vertex = interleaving.group_width(0), interleaving.group_width(1)
     v_sizes, scalar_sizes = interleaving.group_sizes(0), interleaving.group_sizes(1)
     return (VertexBlockCopy(row_blocks[0], (v_sizes, v_sizes), (v_per_vertex, v_per_vertex),

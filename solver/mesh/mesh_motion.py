@@ -31,14 +31,14 @@ from petsc4py import PETSc
 
 from fluidsurf import geometry
 from fluidsurf.solver.errors import SolverFailure
-from fluidsurf.solver.petsc_capi import coo_matrix, set_coo_values
+from fluidsurf.solver.linear.petsc_capi import coo_matrix, set_coo_values
 
 
 class TangentialMeshMotion:
     """w from the least energy of the step's map (module docstring).
 
     Args:
-        vertex_geometry: the VertexGeometry of the surface mesh (solver/vertex_geometry.py).
+        vertex_geometry: the VertexGeometry of the surface mesh (solver/mesh/vertex_geometry.py).
         relaxation_rate: the rate (per unit time) of the pull towards equilateral
             triangles; a step's weight of that energy is relaxation_rate * tau.
         rtol: relative residual of the CG solve. The scheme is consistent with any w,

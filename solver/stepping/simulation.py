@@ -1,13 +1,13 @@
 """The time loop of the paper's scheme (Section 3.1, steps 1-5) for one scene.
 
 Per step m:
-  1-3. geometry (C++, solver/vertex_geometry.py): X^m = X^(m-1) + tau V^(m-1) nu^(m-1);
+  1-3. geometry (C++, solver/mesh/vertex_geometry.py): X^m = X^(m-1) + tau V^(m-1) nu^(m-1);
        nu^m = normalise(nu^(m-1) - tau grad_S V^(m-1)) ("evolved") or the vertex normals
        of S^m ("mesh"); B, H, K, ||B||^2 at the vertices of S^m from nu^m.
   4.   assemble the monolithic block system in (V, v*, p[, H*]) into the matrix and
-       vector allocated once, solve it (solver/linear_solver.py), check the solve.
+       vector allocated once, solve it (solver/linear/linear_solver.py), check the solve.
   5.   v^m = v* - tau grad_S p^m, recovered at the vertices.
-Measures every `output.every` steps, output as described in solver/run_output.py.
+Measures every `output.every` steps, output as described in solver/output/run_output.py.
 """
 
 from __future__ import annotations
@@ -33,12 +33,14 @@ from fluidsurf.forms.normal_velocity import energy_force, normal_velocity_row
 from fluidsurf.forms.pressure import pressure_row
 from fluidsurf.forms.tangential_velocity import tangential_velocity_row
 from fluidsurf.forms.volume import volume_penalty_force, volume_variation_form
-from fluidsurf.solver.cell_assembly import FastAssemblyUnsupported, InterleavedCellAssembler
-from fluidsurf.solver.linear_solver import MonolithicSolver, SolverFailure, VertexInterleaving
-from fluidsurf.solver.mesh_motion import TangentialMeshMotion
-from fluidsurf.solver.scene import Scene
-from fluidsurf.solver.surfaces import Surface, create_surface
-from fluidsurf.solver.time_step import StepSizeController
+from fluidsurf.solver.assembly.cell_assembly import (FastAssemblyUnsupported,
+                                                     InterleavedCellAssembler)
+from fluidsurf.solver.errors import SimulationFailure, SolverFailure
+from fluidsurf.solver.linear.linear_solver import MonolithicSolver, VertexInterleaving
+from fluidsurf.solver.mesh.mesh_motion import TangentialMeshMotion
+from fluidsurf.solver.mesh.surfaces import Surface, create_surface
+from fluidsurf.solver.scene.scene import Scene
+from fluidsurf.solver.stepping.time_step import StepSizeController
 
 
 #: C compiler flags for FFCx's kernels (dolfinx's default: -O2). Vectorised kernels make
@@ -84,10 +86,6 @@ def rigid_mode_coefficients(gram: np.ndarray, net: np.ndarray) -> np.ndarray:
     return coefficients
 
 
-class SimulationFailure(RuntimeError):
-    """A step failed: the message names the step, the time and the cause."""
-
-
 def initial_tangential_velocity(scene: Scene, x: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """v(t=0) at the vertices, projected onto the tangent planes of the normal field."""
     initial = scene.initial
@@ -115,7 +113,7 @@ class Simulation:
     """State, forms and solver of one scene; `step()` advances by tau.
 
     cell_assembly: assemble the matrix straight into the interleaved matrix from one C++
-        cell loop (solver/cell_assembly.py; in parallel through PETSc's COO assembly);
+        cell loop (solver/assembly/cell_assembly.py; in parallel through PETSc's COO assembly);
         False uses dolfinx's block assembly and a copy (the two agree to rounding,
         tests/test_cell_assembly.py).
     """
@@ -160,7 +158,7 @@ class Simulation:
         self.tangential_motion = (TangentialMeshMotion(
             self.geometry, self.numerics["mesh_relaxation_rate"]) if self.ale else None)
         # A callable (x, t, tau) -> the positions after the step's tangential slide, in
-        # place of solver/mesh_motion.py's. It slides the mesh under either mesh_motion
+        # place of solver/mesh/mesh_motion.py's. It slides the mesh under either mesh_motion
         # (the ALE terms are there only with "ale"): tests of those terms use it.
         self.prescribed_mesh_motion = None
 
@@ -212,7 +210,7 @@ class Simulation:
         self.restored_iterations = 0  # the last step's, of a restored state
 
     def state_arrays(self) -> tuple[dict, dict]:
-        """What state.npz holds (solver/restart.py): the vertex arrays (n_local rows, dof
+        """What state.npz holds (solver/formats/state.py): the vertex arrays (n_local rows, dof
         order) and the scalars and small arrays, the same on every rank."""
         n = self.geometry.n_local
         vertex = {"x0": self.initial_positions, "nu": self.normals,
@@ -243,7 +241,7 @@ class Simulation:
         return vertex, scalars
 
     def restore(self, state) -> None:
-        """Continue from a checked state (solver/restart.py read_state, of this scene: its
+        """Continue from a checked state (solver/formats/state.py read_state, of this scene: its
         surface at t = 0 is compared with the scene's, here, collectively).
 
         The mesh is rebuilt from the scene as before; every value the next step reads is
@@ -251,8 +249,8 @@ class Simulation:
         on as the one that wrote it would have.
         """
         from fluidsurf.solver.errors import InputError
-        from fluidsurf.solver.restart import check_state_surface
-        from fluidsurf.solver.surface_report import gather_vertex_data
+        from fluidsurf.solver.formats.state import check_state_surface
+        from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 
         gathered = gather_vertex_data(self.surface, {"x0": self.initial_positions})
         problem = None
@@ -436,7 +434,7 @@ class Simulation:
         self.interleaving = VertexInterleaving(
             self.A, [bs for _, bs in self.maps], self.geometry.n_owned,
             list(split_fields) if split else None)
-        # Assembly straight into the interleaved matrix (solver/cell_assembly.py), or
+        # Assembly straight into the interleaved matrix (solver/assembly/cell_assembly.py), or
         # dolfinx's block assembly and a copy each step.
         self.cell_assembler = None
         if self.cell_assembly:
@@ -581,7 +579,7 @@ class Simulation:
 
     def _tangential_mesh_velocity(self, tau: float) -> np.ndarray:
         """w on S^(m-1) (n_local, 3): the prescribed sliding, or the slide of least
-        Dirichlet energy after the normal move (solver/mesh_motion.py)."""
+        Dirichlet energy after the normal move (solver/mesh/mesh_motion.py)."""
         x = self.geometry.x
         if self.prescribed_mesh_motion is not None:
             return (np.asarray(self.prescribed_mesh_motion(x.copy(), self.t, tau)) - x) / tau
@@ -714,7 +712,7 @@ class Simulation:
         drift = self.geometry.normal_drift_deg(self.normals)
         # e = || div_S v - V H ||, div_S v of the P1 field at the vertices from quadratic
         # fits over each 1-ring (O(h^2) on any mesh, exact for fields linear in X such
-        # as the sphere's Killing fields; solver/gradient_fit.py), so that e measures the
+        # as the sphere's Killing fields; solver/mesh/gradient_fit.py), so that e measures the
         # scheme and not the recovery. div_error_vertex: div_S v from the lumped
         # projection, as the scheme recovers grad V, grad p and B (O(h): it caps e's
         # observed order near 1.3 on gmsh meshes); forms/measures.py.

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from fluidsurf.solver.surfaces import Surface
+from fluidsurf.solver.mesh.surfaces import Surface
 
 # Keys scripts rely on, in this order (issue "foundation").
 REPORT_KEYS = ("vertices", "cells", "h_max", "h_mean", "area", "volume",

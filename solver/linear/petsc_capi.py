@@ -2,8 +2,8 @@
 through cffi from the libpetsc petsc4py runs on.
 
 - MatSetPreallocationCOO / MatSetValuesCOO: the parallel fast assembly
-  (solver/cell_assembly.py) hands PETSc one value array per step.
-- PCGetFailedReason: a factorisation inside a python PC (solver/block_lu.py) reports a
+  (solver/assembly/cell_assembly.py) hands PETSc one value array per step.
+- PCGetFailedReason: a factorisation inside a python PC (solver/linear/block_lu.py) reports a
   zero pivot only there.
 - The value arrays of a matrix's local parts (MatSeqAIJGetArray, MatSeqBAIJGetArray,
   MatMPIAIJGetSeqAIJ, MatMPIBAIJGetSeqBAIJ, MatGetRowIJ for their lengths): the fast

@@ -22,7 +22,7 @@ from dolfinx import fem, la
 from mpi4py import MPI
 
 from fluidsurf import geometry
-from fluidsurf.solver import gradient_fit
+from fluidsurf.solver.mesh import gradient_fit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,7 +160,7 @@ class VertexGeometry:
         each vertex's 1-ring, (n_local, 3, 3), row i the gradient of component i, tangent
         to the fitted surface. O(h^2) on any mesh, where the lumped projection
         (recover_vector_gradient) is O(h). `normals` only orient the fits' planes: their
-        error is absorbed by the fitted height (solver/gradient_fit.py)."""
+        error is absorbed by the fitted height (solver/mesh/gradient_fit.py)."""
         frames, coefficients, fitted = self.quadratic_fits(field, normals)
         gradients = gradient_fit.chart_gradients(coefficients, frames)
         if self.comm.allreduce(int(np.count_nonzero(~fitted)), op=MPI.SUM):
@@ -196,7 +196,7 @@ class VertexGeometry:
 
     def continue_fits(self, frames, coefficients, fitted, gradients) -> np.ndarray:
         """`gradients` with those of the vertices without a fit replaced by their fitted
-        neighbours' continued to them (solver/gradient_fit.py)."""
+        neighbours' continued to them (solver/mesh/gradient_fit.py)."""
         continued = self._vertex_sum(
             self._sum_continued, lambda out: gradient_fit.accumulate_continued_gradients(
                 self.x, self._edge_pairs, frames, coefficients, fitted, out))

@@ -4,7 +4,7 @@ How a run ends (provenance.json "status", the exit code of `fluidsurf run`):
 
     done         t_end reached (the last step is shortened to land on it)          0
     failed       a step failed: KSP not converged, non-finite values, a surface   3
-                 that fails the scene's [checks] (solver/checks.py, after every
+                 that fails the scene's [checks] (solver/stepping/checks.py, after every
                  step), or an adaptive run past [time] max_steps
     interrupted  SIGINT (Ctrl-C) or SIGTERM (timeout, kill, a scheduler, mpirun   130 / 143
                  passing on Ctrl-C): the step in progress is finished and recorded
@@ -27,12 +27,12 @@ import time
 
 from mpi4py import MPI
 
-from fluidsurf.solver.checks import SurfaceChecker, curvature_mismatch
-from fluidsurf.solver.errors import RunInterrupted
-from fluidsurf.solver.restart import check_state_scene, read_state
-from fluidsurf.solver.run_output import RunOutput, check_output_folder
-from fluidsurf.solver.scene import Scene, step_count
-from fluidsurf.solver.simulation import Simulation, SimulationFailure
+from fluidsurf.solver.errors import RunInterrupted, SimulationFailure
+from fluidsurf.solver.formats.state import check_state_scene, read_state
+from fluidsurf.solver.output.run_output import RunOutput, check_output_folder
+from fluidsurf.solver.scene.scene import Scene, step_count
+from fluidsurf.solver.stepping.checks import SurfaceChecker, curvature_mismatch
+from fluidsurf.solver.stepping.simulation import Simulation
 
 
 def _progress_line(row: dict, per_step: float, remaining_steps: int, area0: float) -> str:

@@ -1,17 +1,17 @@
 """What a run leaves in its output folder.
 
     measures.csv      a row per output step (MEASURE_COLUMNS, then extras), flushed
-    surface.pvd       ParaView series of the moving surface (solver/vtk_output.py): a
+    surface.pvd       ParaView series of the moving surface (solver/formats/vtk.py): a
                       frame surfaceNNNNNN.pvtu per output step listing one piece
                       surface_pR_NNNNNN.vtu per rank (triangles, V, v, p, H, nu, vertex_id),
                       the index rewritten atomically after every frame
-    state.npz         the last good state, everything a restart needs (solver/restart.py),
+    state.npz         the last good state, everything a restart needs (solver/formats/state.py),
                       gathered on rank 0 in the input vertex numbering, written atomically
     scene.toml        the scene as run: every default filled, numerics resolved
     provenance.json   version, git commit, dolfinx/PETSc versions, mesh statistics,
                       resolved numerics, active fields and terms, ranks, wall time,
                       status (running|done|failed|interrupted), the error, the
-                      warnings of the surface checks (solver/checks.py)
+                      warnings of the surface checks (solver/stepping/checks.py)
     *.png             plots of the measures (matplotlib, if installed)
 
 With --overwrite, the files of an earlier run that match OUTPUT_FILES are removed
@@ -34,7 +34,7 @@ import tempfile
 
 import numpy as np
 
-from fluidsurf.solver.plots import plot_measures
+from fluidsurf.solver.output.plots import plot_measures
 
 #: What a run writes into its folder (glob patterns): what --overwrite removes.
 OUTPUT_FILES = ("measures.csv", "provenance.json", "provenance.tmp", "scene.toml", "state.npz",
@@ -189,7 +189,7 @@ class RunOutput:
             data = self.simulation.scene.as_dict()
             surface = self.simulation.surface
             if surface.spec.kind == "file" and surface.mean_edge_length is not None:
-                from fluidsurf.solver.surfaces import warn_ignored_h
+                from fluidsurf.solver.mesh.surfaces import warn_ignored_h
 
                 warn_ignored_h(surface.spec, surface.mean_edge_length)
                 data["surface"] = {"kind": "file", "h": surface.mean_edge_length,
@@ -255,7 +255,7 @@ class RunOutput:
     def write_surface(self):
         """A frame of the surface.pvd series at the current t (collective; the index is
         rewritten after the frame, so it always lists every frame written)."""
-        from fluidsurf.solver.vtk_output import SurfaceSeries
+        from fluidsurf.solver.formats.vtk import SurfaceSeries
 
         simulation = self.simulation
         if self._pvd is None:
@@ -272,8 +272,8 @@ class RunOutput:
 
     def write_state(self):
         """The last good state, atomically (a crash mid-write keeps the previous one)."""
-        from fluidsurf.solver.restart import STATE_FORMAT, scene_fingerprint
-        from fluidsurf.solver.surface_report import gather_vertex_data
+        from fluidsurf.solver.formats.state import STATE_FORMAT, scene_fingerprint
+        from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 
         simulation = self.simulation
         vertex, scalars = simulation.state_arrays()

@@ -1,5 +1,5 @@
 """Writing surfaces and fields (`fluidsurf surface --out`): .pvd and .vtu by fluidsurf's
-VTK writer (solver/vtk_output.py: plain triangles, each vertex once per piece, with
+VTK writer (solver/formats/vtk.py: plain triangles, each vertex once per piece, with
 vertex_id), .xdmf by dolfinx, both in parallel; other meshio formats via rank 0."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 from dolfinx import fem, io
 
 from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.surfaces import Surface
+from fluidsurf.solver.mesh.surfaces import Surface
 
 DOLFINX_SUFFIXES = (".xdmf",)
 VTK_SUFFIXES = (".pvd", ".vtu")
@@ -64,18 +64,18 @@ def write_surface(path: str, surface: Surface, fields: dict[str, np.ndarray]) ->
                 file.write_function(function)
         return
     if target.suffix == ".pvd":
-        from fluidsurf.solver.vtk_output import SurfaceSeries
+        from fluidsurf.solver.formats.vtk import SurfaceSeries
 
         SurfaceSeries(target.parent, surface, target.stem).write(0.0, fields)
         return
-    from fluidsurf.solver.surface_report import gather_vertex_data
+    from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 
     gathered = gather_vertex_data(surface, fields)
     if gathered is None:
         return
     x, cells, values = gathered
     if target.suffix == ".vtu":
-        from fluidsurf.solver.vtk_output import write_vtu
+        from fluidsurf.solver.formats.vtk import write_vtu
 
         write_vtu(target, x, cells, {**values, "vertex_id": np.arange(len(x))})
         return

@@ -1,7 +1,7 @@
 """The scalar block's solve: a one-rank LU of vertex blocks in a nested-dissection order
 (on several ranks one per rank, on overlapping blocks under PCASM).
 
-fieldsplit (solver/linear_solver.py) applies an exact solve of the block of the scalar
+fieldsplit (solver/linear/linear_solver.py) applies an exact solve of the block of the scalar
 fields (V, p, H: one small dense block per pair of neighbouring vertices) once per GMRES
 iteration, and refactorises it only when the lagged factors cost more than they save.
 So the triangular solves, not the factorisation, dominate: at the paper's resolution
@@ -11,7 +11,7 @@ ordering of the vertices reads its 4.0M entries in 2.1 ms (about 15 GB/s). Its
 factorisation is slower than MUMPS's (246 ms against 88: no dense supernodes), a cost
 paid only at refreshes (measurements in docs/performance.md).
 
-METIS's nested dissection (solver/metis.py) orders the vertex graph; the matrix is
+METIS's nested dissection (solver/linear/metis.py) orders the vertex graph; the matrix is
 permuted once into that order, so that PETSc factorises it with its natural-ordering
 BAIJ kernels and no permutation. PETSc's
 LU does not pivot; its BAIJ kernels invert each vertex's diagonal block whole, so a
@@ -25,8 +25,8 @@ import numpy as np
 from petsc4py import PETSc
 
 from fluidsurf.solver.errors import SolverFailure
-from fluidsurf.solver.metis import nested_dissection
-from fluidsurf.solver.petsc_capi import failed_reason
+from fluidsurf.solver.linear.metis import nested_dissection
+from fluidsurf.solver.linear.petsc_capi import failed_reason
 
 
 class VertexBlockLU:

@@ -64,7 +64,7 @@ COLUMN_LABELS = {
 DEFAULT_OVERLAY_COLUMNS = ("E_T", "E_N", "sigma_S", "div_error", "min_quality",
                            "normal_drift_deg")
 
-#: The files plot_measures writes (listed in solver/run_output.py's OUTPUT_FILES).
+#: The files plot_measures writes (listed in solver/output/run_output.py's OUTPUT_FILES).
 MEASURE_PNGS = ("energies.png", "shape.png", "extents_momentum_drift.png")
 
 
@@ -427,7 +427,7 @@ def plot_runs(directories: Sequence, out=None, columns: Sequence[str] | None = N
     Raises InputError for a folder that is not a run or a column a run does not have.
     """
     from fluidsurf.solver.errors import InputError
-    from fluidsurf.solver.run_loader import load_run
+    from fluidsurf.solver.output.run_loader import load_run
 
     if not directories:
         raise InputError("no run folder given")

@@ -3,14 +3,14 @@
     run = load_run("runs/perturbed_sphere")
     run.measures["E_N"]        # numpy array, one value per row of measures.csv
     run.scene["model"]["Re"]   # scene.toml as run (every default filled in), a dict
-    run.scene_object()         # the same as a validated Scene (solver/scene.py)
+    run.scene_object()         # the same as a validated Scene (solver/scene/scene.py)
     run.provenance["status"]   # provenance.json: done | failed | interrupted | running
     run.frame_times            # the times of the ParaView frames (surface.pvd)
     run.frame(-1).point_data   # the last frame: x, cells and the fields V, v, p, H, nu
     run.frame(0.5)             # the frame nearest t = 0.5
 
 Reading needs neither MPI nor dolfinx: measures.csv with the csv module, scene.toml with
-tomllib, provenance.json with json, the frames with solver/vtk_output.py's readers.
+tomllib, provenance.json with json, the frames with solver/formats/vtk.py's readers.
 A folder is a run if it holds measures.csv, scene.toml and provenance.json (every run
 writes the three before its first step); anything else is refused with an InputError
 naming the folder and the missing file.
@@ -139,9 +139,9 @@ class Run:
         return self.name
 
     def scene_object(self):
-        """The run's scene as a validated Scene (solver/scene.py's scene_from_dict), e.g.
+        """The run's scene as a validated Scene (solver/scene/scene.py's scene_from_dict), e.g.
         to run it again: `fluidsurf.run_scene(run.scene_object(), "runs/again")`."""
-        from fluidsurf.solver.scene import scene_from_dict
+        from fluidsurf.solver.scene.scene import scene_from_dict
 
         return scene_from_dict(self.scene, str(self.directory / "scene.toml"))
 
@@ -152,7 +152,7 @@ class Run:
         index = self.directory / "surface.pvd"
         if not index.is_file():
             return []
-        from fluidsurf.solver.vtk_output import read_series
+        from fluidsurf.solver.formats.vtk import read_series
 
         series = []
         for time, path in read_series(str(index)):
@@ -186,7 +186,7 @@ class Run:
             index = int(np.argmin(np.abs(self.frame_times - float(which))))
         else:
             raise TypeError(f"frame({which!r}): an int (position) or a float (time)")
-        from fluidsurf.solver.vtk_output import read_frame
+        from fluidsurf.solver.formats.vtk import read_frame
 
         time, path = series[index]
         data = read_frame(str(path))

@@ -14,7 +14,8 @@ that `import fluidsurf` stays cheap (no MPI, dolfinx or matplotlib until needed)
     InputError, SimulationFailure         bad input (nothing run); a failed run
 
 `fluidsurf.geometry` holds the C++ geometry kernels (mesh motion, normal update,
-curvature recovery, mesh measures and surface validation) on plain numpy arrays.
+curvature recovery, mesh measures and surface validation) on plain numpy arrays;
+`fluidsurf.assembly` the C++ cell loop of the fast FE assembly.
 """
 
 __version__ = "0.1.0"

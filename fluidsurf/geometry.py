@@ -485,32 +485,3 @@ def self_intersections(x: npt.ArrayLike, cells: npt.ArrayLike,
     mesh with a few pairs costs the same, and the cap keeps a badly broken one cheap.
     """
     return _g.self_intersections(_coords(x), _cells(cells), max_pairs)
-
-
-# -- cell-matrix scatter (assembly's inner loop) ---------------------------------------------
-
-
-def add_cell_matrices(kernels: list[int], coefficients: list, constants: list,
-                      positions: list[np.ndarray], x: npt.ArrayLike, cell_nodes: npt.ArrayLike,
-                      cell_dofs: npt.ArrayLike, values: np.ndarray) -> None:
-    """``values[positions[b][c, k]] += A_bc[k]`` for every block ``b`` and cell ``c``: an
-    assembly into the value array of a CSR matrix whose pattern is fixed, or of a vector
-    (a linear form's cell vector is an element tensor of one row) (C++
-    ``add_cell_matrices``; one loop over the cells, all blocks per cell).
-
-    ``kernels[b]`` is the address of a UFCx cell kernel (FFCx's
-    ``tabulate_tensor_float64``) that adds block ``b``'s row-major element tensor of one
-    cell from its coefficients, ``constants[b]`` and the coordinates of the cell's nodes
-    ``x[cell_nodes[c]]``. ``coefficients[b]`` lists the block's P1 coefficients in the
-    kernel's order as ``(values, block_size)``: for cell ``c`` the kernel gets, node by
-    node, ``values[block_size * cell_dofs[c, k] + j]`` (dolfinx's packed layout).
-    ``positions[b]`` (int32, ``(n_cells, entries)``), the coefficient value arrays
-    (float64, read in place: views of the functions' arrays) and ``values`` (float64,
-    written in place) are not coerced. Indices outside ``x``, ``values`` or a
-    coefficient raise ``ValueError`` before anything is added.
-    """
-    _g.add_cell_matrices([int(k) for k in kernels],
-                         [[(w, int(bs)) for w, bs in block] for block in coefficients],
-                         [np.ascontiguousarray(c, dtype=np.float64).ravel() for c in constants],
-                         list(positions), _coords(x), _cells(cell_nodes), _cells(cell_dofs),
-                         values)

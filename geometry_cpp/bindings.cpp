@@ -1,7 +1,9 @@
-// pybind11 module fluidsurf._geometry: thin bindings of fluidsurf/geometry.h.
+// pybind11 module fluidsurf._geometry: thin bindings of fluidsurf/geometry.h, and in its
+// submodule fluidsurf._geometry.assembly those of fluidsurf/cell_matrices.h (one section
+// each, below).
 // Arrays are checked here (dtype, shape, C-contiguity, writeability) and mapped onto the
 // numpy buffers without copying; shape/dtype errors and C++ exceptions become ValueError.
-// Docs, defaults and coercion live in fluidsurf/geometry.py.
+// Docs, defaults and coercion live in fluidsurf/geometry.py and fluidsurf/assembly.py.
 #include "fluidsurf/cell_matrices.h"
 #include "fluidsurf/geometry.h"
 
@@ -127,6 +129,44 @@ Eigen::Map<const RowMatrixX3i> in_cells(const py::object& o) {
 }
 
 }  // namespace
+
+// -- fluidsurf._geometry.assembly: the cell loop of the fast assembly -----------------------
+
+static void bind_assembly(py::module_ assembly) {
+  assembly.def(
+      "add_cell_matrices",
+      [](const std::vector<std::uintptr_t>& kernels,
+         const std::vector<std::vector<std::pair<py::object, int>>>& coefficients,
+         const std::vector<py::object>& constants, const std::vector<py::object>& positions,
+         const py::object& x, const py::object& cell_nodes, const py::object& cell_dofs,
+         const py::object& values) {
+        if (coefficients.size() != kernels.size() || constants.size() != kernels.size() ||
+            positions.size() != kernels.size())
+          throw py::value_error(
+              "kernels, coefficients, constants and positions must be "
+              "lists of the same length (one entry per block)");
+        auto xm = in_x3(x, "x", -1, "(n_nodes, 3)");
+        auto target = check<double>(values, "values", "float64", "(nnz,)", -1, 0, true);
+        std::vector<CellBlock> blocks;
+        for (std::size_t b = 0; b < kernels.size(); ++b) {
+          std::vector<NodalCoefficient> nodal;
+          for (const auto& [array, block_size] : coefficients[b])
+            nodal.push_back(NodalCoefficient{in_vec(array, "coefficient values", -1), block_size});
+          blocks.push_back(CellBlock{
+              reinterpret_cast<CellKernel>(kernels[b]), std::move(nodal),
+              in_vec(constants[b], "constants", -1),
+              in_table<std::int32_t>(positions[b], "positions", "int32", "(n_cells, entries)")});
+        }
+        add_cell_matrices(blocks, xm, in_cells(cell_nodes), in_cells(cell_dofs),
+                          wmap<VectorXd>(target));
+      },
+      py::arg("kernels"), py::arg("coefficients"), py::arg("constants"), py::arg("positions"),
+      py::arg("x"), py::arg("cell_nodes"), py::arg("cell_dofs"), py::arg("values"),
+      "values[positions_b[c, k]] += A_bc[k] for every block b and cell c (UFCx kernel "
+      "addresses; coefficients: per block a list of (P1 value array, block size))");
+}
+
+// -- fluidsurf._geometry: the geometry kernels ----------------------------------------------
 
 PYBIND11_MODULE(_geometry, m) {
   m.doc() = "fluidsurf geometry core (C++); use fluidsurf.geometry";
@@ -431,35 +471,8 @@ PYBIND11_MODULE(_geometry, m) {
       py::arg("x"), py::arg("cells"), py::arg("max_pairs") = kDefaultMaxIntersectionPairs,
       "intersecting cell pairs (CGAL), at most max_pairs of them");
 
-  m.def(
-      "add_cell_matrices",
-      [](const std::vector<std::uintptr_t>& kernels,
-         const std::vector<std::vector<std::pair<py::object, int>>>& coefficients,
-         const std::vector<py::object>& constants, const std::vector<py::object>& positions,
-         const py::object& x, const py::object& cell_nodes, const py::object& cell_dofs,
-         const py::object& values) {
-        if (coefficients.size() != kernels.size() || constants.size() != kernels.size() ||
-            positions.size() != kernels.size())
-          throw py::value_error(
-              "kernels, coefficients, constants and positions must be "
-              "lists of the same length (one entry per block)");
-        auto xm = in_x3(x, "x", -1, "(n_nodes, 3)");
-        auto target = check<double>(values, "values", "float64", "(nnz,)", -1, 0, true);
-        std::vector<CellBlock> blocks;
-        for (std::size_t b = 0; b < kernels.size(); ++b) {
-          std::vector<NodalCoefficient> nodal;
-          for (const auto& [array, block_size] : coefficients[b])
-            nodal.push_back(NodalCoefficient{in_vec(array, "coefficient values", -1), block_size});
-          blocks.push_back(CellBlock{
-              reinterpret_cast<CellKernel>(kernels[b]), std::move(nodal),
-              in_vec(constants[b], "constants", -1),
-              in_table<std::int32_t>(positions[b], "positions", "int32", "(n_cells, entries)")});
-        }
-        add_cell_matrices(blocks, xm, in_cells(cell_nodes), in_cells(cell_dofs),
-                          wmap<VectorXd>(target));
-      },
-      py::arg("kernels"), py::arg("coefficients"), py::arg("constants"), py::arg("positions"),
-      py::arg("x"), py::arg("cell_nodes"), py::arg("cell_dofs"), py::arg("values"),
-      "values[positions_b[c, k]] += A_bc[k] for every block b and cell c (UFCx kernel "
-      "addresses; coefficients: per block a list of (P1 value array, block size))");
+  // The FE assembly's cell loop (fluidsurf/cell_matrices.h): a section and a submodule of
+  // its own, fluidsurf._geometry.assembly, wrapped by fluidsurf/assembly.py.
+  bind_assembly(m.def_submodule(
+      "assembly", "fluidsurf assembly core (C++): the cell loop; use fluidsurf.assembly"));
 }

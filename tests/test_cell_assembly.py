@@ -17,7 +17,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from conftest import ROOT, mpirun_command, run_command
-from fluidsurf import geometry
+from fluidsurf import assembly
 from fluidsurf.solver.assembly.cell_assembly import (FastAssemblyUnsupported,
                                                      InterleavedCellAssembler)
 from fluidsurf.solver.scene.scene import load_scene
@@ -110,18 +110,18 @@ def test_add_cell_matrices_refuses_a_position_outside_the_values():
     positions[0, 4] = 9
     # The kernel address is never called: the checks come first.
     with pytest.raises(ValueError, match="block 0: positions"):
-        geometry.add_cell_matrices([1], [[]], [np.zeros(0)], [positions], x, cells, cells, values)
+        assembly.add_cell_matrices([1], [[]], [np.zeros(0)], [positions], x, cells, cells, values)
     assert not values.any()
     with pytest.raises(ValueError, match="int32"):
-        geometry.add_cell_matrices([1], [[]], [np.zeros(0)], [positions.astype(np.int64)], x,
+        assembly.add_cell_matrices([1], [[]], [np.zeros(0)], [positions.astype(np.int64)], x,
                                    cells, cells, values)
     with pytest.raises(ValueError, match="same length"):
-        geometry.add_cell_matrices([1, 1], [[]], [np.zeros(0)], [positions], x, cells, cells,
+        assembly.add_cell_matrices([1, 1], [[]], [np.zeros(0)], [positions], x, cells, cells,
                                    values)
     # A coefficient shorter than the cell's dofs need (3 nodes of block size 3: 9 values).
     positions[0, 4] = 4
     with pytest.raises(ValueError, match="block 0: coefficient 0"):
-        geometry.add_cell_matrices([1], [[(np.zeros(8), 3)]], [np.zeros(0)], [positions], x,
+        assembly.add_cell_matrices([1], [[(np.zeros(8), 3)]], [np.zeros(0)], [positions], x,
                                    cells, cells, values)
     assert not values.any()
 

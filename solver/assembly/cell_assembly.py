@@ -5,7 +5,7 @@ dolfinx's block assembly (`assemble_matrix_block`) runs one cell loop per block 
 and inserts through PETSc's local-to-global maps into a field-blocked matrix, which
 VertexInterleaving then copies into vertex order. Here the position of every
 element-matrix entry is found once; each step is then one C++ loop over the cells
-(fluidsurf.geometry.add_cell_matrices) that gathers each form's coefficients for a cell
+(fluidsurf.assembly.add_cell_matrices) that gathers each form's coefficients for a cell
 from the P1 functions' value arrays, calls every form's kernel and writes its entries
 at their positions, with no index search (and no per-form table of packed
 coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
@@ -41,7 +41,7 @@ import numpy as np
 from dolfinx import cpp, fem
 from petsc4py import PETSc
 
-from fluidsurf import geometry as geometry_kernels
+from fluidsurf.assembly import add_cell_matrices
 from fluidsurf.solver.linear.block_sweep import SplitRows, VertexBlockCopy, stacked_rows
 from fluidsurf.solver.linear.petsc_capi import coo_matrix, ffi, set_coo_values
 
@@ -237,7 +237,7 @@ class InterleavedCellAssembler:
         """Every form's cell matrices into the matrix, which is marked changed (its
         state raised: the PC refactorises)."""
         self.values[:] = 0.0
-        geometry_kernels.add_cell_matrices(
+        add_cell_matrices(
             self._kernels, self._coefficients,
             [cpp.fem.pack_constants(form) for form in self._forms],
             self._positions, self._x, self._cell_nodes, self._cell_dofs, self.values)
@@ -260,7 +260,7 @@ class InterleavedCellAssembler:
         """Every right-hand-side form's cell vectors into rhs (interleaved layout)."""
         blocks = self._vector
         blocks.values[:] = 0.0
-        geometry_kernels.add_cell_matrices(
+        add_cell_matrices(
             blocks.kernels, blocks.coefficients,
             [cpp.fem.pack_constants(form) for form in blocks.forms],
             blocks.positions, self._x, self._cell_nodes, self._cell_dofs, blocks.values)

@@ -9,6 +9,7 @@ and agree to rounding, and a few serial steps must give the same velocities.
 import json
 import sys
 
+import ffcx
 import numpy as np
 import pytest
 import ufl
@@ -19,7 +20,8 @@ from petsc4py import PETSc
 from conftest import ROOT, mpirun_command, run_command
 from fluidsurf import assembly
 from fluidsurf.solver.assembly.cell_assembly import (FastAssemblyUnsupported,
-                                                     InterleavedCellAssembler)
+                                                     InterleavedCellAssembler,
+                                                     check_ffcx_version)
 from fluidsurf.solver.scene.scene import load_scene
 from fluidsurf.solver.stepping import simulation as simulation_module
 from fluidsurf.solver.stepping.simulation import Simulation
@@ -154,3 +156,28 @@ def test_forms_the_fast_assembly_cannot_take_fall_back_to_the_block_assembly(mon
         fallback.step()
     scale = np.abs(fast.V.x.array).max()
     assert scale > 0 and np.abs(fallback.V.x.array - fast.V.x.array).max() <= 1e-11 * scale
+
+
+def test_another_ffcx_release_falls_back_to_the_block_assembly(monkeypatch, caplog):
+    """The C++ cell loop calls FFCx 0.5's kernels: with any other FFCx release installed
+    the fast assembly refuses (FastAssemblyUnsupported, naming the version), and a
+    Simulation warns and assembles with dolfinx's block assembly. (The version is changed
+    only while the assembler is built: FFCx's JIT signs its modules with it.)"""
+    check_ffcx_version(ffcx.__version__)
+    check_ffcx_version("0.5.1.post0")
+    for version in ("0.6.0", "0.4.2", "1.5.0", "main"):
+        with pytest.raises(FastAssemblyUnsupported, match=f"FFCx {version}: .*0.5"):
+            check_ffcx_version(version)
+
+    def under_ffcx_0_6(*args, **keywords):
+        with monkeypatch.context() as patch:
+            patch.setattr(ffcx, "__version__", "0.6.0")
+            return InterleavedCellAssembler(*args, **keywords)
+
+    monkeypatch.setattr(simulation_module, "InterleavedCellAssembler", under_ffcx_0_6)
+    scene = load_scene(str(ROOT / "demos" / "perturbed_sphere.toml"), overrides=["surface.h=0.2"])
+    with caplog.at_level("WARNING"):
+        fallback = Simulation(scene, MPI.COMM_SELF)
+    assert ffcx.__version__.startswith("0.5.")
+    assert fallback.cell_assembler is None
+    assert "FFCx 0.6.0" in caplog.text and "block assembly" in caplog.text

@@ -33,10 +33,17 @@ element tensor with one row), into a value array of the rank's distinct rows: ow
 rows are copied into the interleaved vector, ghost rows added to their owners' by
 VecSetValues. That replaces dolfinx's assembly of each block vector, its ghost
 exchange and the copy into vertex order.
+
+The loop calls FFCx 0.5's kernels through their C signature. Forms it cannot take, and
+any other FFCx release (`check_ffcx_version`), raise FastAssemblyUnsupported before
+anything is built; the Simulation then warns and assembles with dolfinx's block assembly.
 """
 
 from __future__ import annotations
 
+import re
+
+import ffcx
 import numpy as np
 from dolfinx import cpp, fem
 from petsc4py import PETSc
@@ -48,8 +55,29 @@ from fluidsurf.solver.linear.petsc_capi import coo_matrix, ffi, set_coo_values
 
 class FastAssemblyUnsupported(ValueError):
     """The forms need something the fast assembly does not do (facet integrals, dof
-    transformations, coefficients other than P1 on the fields' dofmap): dolfinx's block
-    assembly, which does everything, serves instead."""
+    transformations, coefficients other than P1 on the fields' dofmap), or the FFCx
+    installed is not the release whose kernels it calls: dolfinx's block assembly, which
+    does everything, serves instead."""
+
+
+#: The FFCx release (major, minor) whose cell kernels the C++ loop calls: their
+#: signature, tabulate_tensor_float64(A, w, c, coordinate_dofs, entity_local_index,
+#: quadrature_permutation) of ufcx.h (CellKernel, geometry_cpp/include/fluidsurf/
+#: cell_matrices.h), and the packed layout of their coefficients. Another release may
+#: change either, and a kernel called with the wrong arguments fails silently or crashes.
+FFCX_VERSION = (0, 5)
+
+
+def check_ffcx_version(version: str | None = None) -> None:
+    """Refuse, with FastAssemblyUnsupported, an FFCx (version: default the installed
+    ffcx.__version__) whose major.minor is not FFCX_VERSION."""
+    version = str(ffcx.__version__ if version is None else version)
+    found = re.match(r"(\d+)\.(\d+)", version)
+    if found is None or (int(found.group(1)), int(found.group(2))) != FFCX_VERSION:
+        supported = ".".join(map(str, FFCX_VERSION))
+        raise FastAssemblyUnsupported(
+            f"FFCx {version}: the fast assembly calls FFCx {supported}'s cell kernels "
+            "(their signature and coefficient layout), which other releases may change")
 
 
 def _cell_kernel(form: fem.FormMetaClass) -> int:
@@ -110,6 +138,7 @@ class InterleavedCellAssembler:
                  spaces: list[fem.FunctionSpace], interleaving,
                  vector_forms: list[fem.FormMetaClass | None] | None = None,
                  split: bool = False):
+        check_ffcx_version()
         mesh = spaces[0].mesh
         for space in spaces:
             if space.element.needs_dof_transformations:

@@ -479,9 +479,8 @@ def self_intersections(x: npt.ArrayLike, cells: npt.ArrayLike,
     """The pairs of triangles of a serial surface that intersect (CGAL's
     Polygon_mesh_processing::self_intersections), at most ``max_pairs``.
 
-    Neighbours that only share their vertex or edge do not count. Measured 2026-12-18
-    (one process, 2 shared cores, gmsh spheres): 3.8 ms at h = 0.1 (3,086 cells), 15 ms
-    at h = 0.05 (12,096), 77 ms at h = 0.025 (47,852), about twice check_surface; a
-    mesh with a few pairs costs the same, and the cap keeps a badly broken one cheap.
+    Neighbours that only share their vertex or edge do not count. A mesh with a few
+    pairs costs about what one without does, and the cap keeps a badly broken one cheap
+    (its cost: docs/performance.md, "Figures behind the code's choices").
     """
     return _g.self_intersections(_coords(x), _cells(cells), max_pairs)

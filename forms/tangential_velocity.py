@@ -41,11 +41,10 @@ def viscous_form(v, alpha, projection, choices: Choices):
     Q = P P, the same sum regrouped (P symmetric, the trace cyclic; Q != P because the
     interpolated normal is not of unit length between the vertices). FFCx does not
     regroup it itself: the literal form costs it 514 intermediate values per quadrature
-    point, this one 319 (entries equal to 3e-16 of the largest). The v*-v* kernel at the
-    paper's resolution, one core, alternating: 16.4 -> 11.0 ms a step with -O3 alone;
-    11.9-16.4 -> 9.8-12.2 ms with solver/stepping/simulation.py's flags (three pairs, a noisy
-    hour). (Summing the row's other terms into one coefficient before FFCx sees them
-    made no difference beyond that noise, so they stay term by term.)
+    point, this one 319 (entries equal to 3e-16 of the largest), and its v*-v* kernel is
+    the cheaper one (docs/performance.md, "The step at the paper's resolution").
+    (Summing the row's other terms into one coefficient before FFCx sees them made no
+    difference beyond the timings' noise, so they stay term by term.)
     """
     if choices.viscous == "covariant":
         squared = ufl.dot(projection, projection)

@@ -1,7 +1,8 @@
 """Surface checks: a run whose surface breaks down ends "failed", never "done".
 
-The broken runs are the measured ones behind the defaults (solver/stepping/checks.py): the paper
-preset's breakdown on the perturbed sphere and a step too large for the mesh, at h = 0.1.
+The broken runs are the measured ones behind the defaults (docs/checks.md, "Where the
+defaults come from"): the paper preset's breakdown on the perturbed sphere and a step too
+large for the mesh, at h = 0.1.
 """
 
 import csv

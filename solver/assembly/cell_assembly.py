@@ -8,25 +8,24 @@ element-matrix entry is found once; each step is then one C++ loop over the cell
 (fluidsurf.assembly.add_cell_matrices) that gathers each form's coefficients for a cell
 from the P1 functions' value arrays, calls every form's kernel and writes its entries
 at their positions, with no index search (and no per-form table of packed
-coefficients: dolfinx's packing took 5 ms a step at the paper's resolution).
+coefficients, which dolfinx packs anew every step).
 
 - Serial: the positions are in the interleaved CSR matrix's own value array, so there
-  is nothing to copy. At the paper's resolution (41,436 unknowns, 11 block forms) that
-  took the matrix from 124-129 ms a step to 37-55 ms (bench/step_cost.py, docs/performance.md),
-  with the same values to the last bit.
+  is nothing to copy, and the values are dolfinx's to the last bit (the matrix's cost
+  before and after: bench/step_cost.py, docs/performance.md).
 - Parallel: the rows of ghost vertices belong to other ranks, so the entries are
   summed into a value array of the rank's distinct (row, column) pairs and handed to
   PETSc's COO assembly (MatSetValuesCOO: the exchange of ghost rows planned once by
   MatSetPreallocationCOO; solver/linear/petsc_capi.py, as petsc4py 3.18 does not wrap them).
 
-- fieldsplit's blocks (solver/linear/block_sweep.py: each group's row block and v*'s diagonal
-  block), which PCFIELDSPLIT extracted from the matrix every step (13.5 ms a step on 2
-  ranks at 13k vertices): serially the row blocks share the CSR arrays' memory; in
-  parallel they are COO-assembled in place of the whole matrix (their values are
-  consecutive slices of the value array), and the system matrix is the row blocks
-  stacked. v*'s diagonal block and the scalar rows' v* columns (the sweep's first
-  residual), in 3 x 3 vertex blocks (BAIJ), are gathered from the row blocks' arrays
-  (VertexBlockCopy).
+- fieldsplit's blocks (solver/linear/block_sweep.py: each group's row block and v*'s
+  diagonal block), which PCFIELDSPLIT extracted from the matrix every step (the largest
+  fixed cost of the parallel step, docs/performance.md): serially the row blocks share
+  the CSR arrays' memory; in parallel they are COO-assembled in place of the whole
+  matrix (their values are consecutive slices of the value array), and the system
+  matrix is the row blocks stacked. v*'s diagonal block and the scalar rows' v* columns
+  (the sweep's first residual), in 3 x 3 vertex blocks (BAIJ), are gathered from the row
+  blocks' arrays (VertexBlockCopy).
 
 The right-hand side's linear forms go through the same C++ loop (a cell vector is an
 element tensor with one row), into a value array of the rank's distinct rows: owned
@@ -183,8 +182,9 @@ class InterleavedCellAssembler:
         if distributed:
             # Each entry's position is its (row, column) pair's among this rank's distinct
             # pairs: the cell loop sums what the rank's own cells share, so PETSc's COO
-            # assembly gets each pair once (at 13k vertices on 2 ranks 1.2M instead
-            # of 3M entries a rank: 3-9 ms instead of 19-23).
+            # assembly gets each pair once: fewer entries to hand over, each cheaper
+            # than a repeated one (docs/performance.md, "Figures behind the code's
+            # choices").
             pairs, self._positions = _distinct_positions(keys)
             self.values = np.zeros(len(pairs))
             if split:

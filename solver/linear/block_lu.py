@@ -4,12 +4,11 @@
 fieldsplit (solver/linear/linear_solver.py) applies an exact solve of the block of the scalar
 fields (V, p, H: one small dense block per pair of neighbouring vertices) once per GMRES
 iteration, and refactorises it only when the lagged factors cost more than they save.
-So the triangular solves, not the factorisation, dominate: at the paper's resolution
-(20,718 scalar unknowns) MUMPS's solve phase takes 10-11 ms for 4.5M factor entries,
-while PETSc's own block-CSR (BAIJ) triangular solve on a METIS nested-dissection
-ordering of the vertices reads its 4.0M entries in 2.1 ms (about 15 GB/s). Its
-factorisation is slower than MUMPS's (246 ms against 88: no dense supernodes), a cost
-paid only at refreshes (measurements in docs/performance.md).
+So the triangular solves, not the factorisation, dominate, and PETSc's own block-CSR
+(BAIJ) triangular solve on a METIS nested-dissection ordering of the vertices is several
+times faster than MUMPS's solve phase on the same block. Its factorisation is slower
+than MUMPS's (no dense supernodes), a cost paid only at refreshes (measurements in
+docs/performance.md).
 
 METIS's nested dissection (solver/linear/metis.py) orders the vertex graph; the matrix is
 permuted once into that order, so that PETSc factorises it with its natural-ordering

@@ -3,9 +3,9 @@ over two groups of the system's rows, the tangential velocity v* and the scalar 
 
 PETSc's PCFIELDSPLIT applies the same sweep, but it extracts three submatrices of the
 system matrix at every set-up, i.e. every step: v*'s diagonal block for its ILU and
-both groups' row blocks for the sweep's residuals. On two ranks at 13k vertices that
-took 13.5 ms of a 190 ms step (serially 4 ms of 250): the parallel extraction does not
-halve, and it was the largest fixed cost of the parallel step (docs/performance.md).
+both groups' row blocks for the sweep's residuals. The parallel extraction does not
+halve with two ranks, and it was the largest fixed cost of the parallel step
+(docs/performance.md).
 Here the fast assembly (solver/assembly/cell_assembly.py) fills these matrices itself in the
 same cell loop: serially the row blocks are views of the interleaved CSR matrix's own
 arrays; in parallel each group's row block is assembled from the cell loop's values
@@ -122,10 +122,9 @@ class VertexBlockCopy:
     assembly's: columns of the whole system, which `columns` maps to the groups) or the
     block itself (extracted: columns None).
 
-    Block storage, not AIJ, for v*'s block: at 13k vertices its ILU(1) gives the same
-    iterations, while the two v* solves of a sweep take 0.43 instead of 0.70 ms serially
-    and 0.21-0.26 instead of 0.43-0.46 ms on two ranks, where a set-up (the ILU and
-    PCASM's overlapping block) takes 4.1-5.2 instead of 9.4-10.9 ms.
+    Block storage, not AIJ, for v*'s block: its ILU(1) gives the same iterations, and
+    its solves and set-up (the ILU and PCASM's overlapping block) cost about half as
+    much (docs/performance.md).
 
     Where each entry's value lies in the source's arrays is found once, by writing each
     source entry's number into them and inserting the numbers into the new matrix: no

@@ -14,14 +14,13 @@ Methods (scene [solver] method):
                is PETSc's LU of vertex blocks in METIS's nested-dissection order
                (solver/linear/block_lu.py); on several ranks it is one per rank, on blocks
                that overlap by SCALAR_OVERLAP layers of vertices (ASM), so the scalar
-               solve is exact only on one rank. Measured on a
-               transient matrix at the paper's resolution (one core): the scalar block
-               changes slowly even where the whole matrix does not (a 4-step-old LU
-               costs 8-16 iterations, where a lagged whole-system LU needs 20-26); V and
-               p must share a block (the pressure is the multiplier of the area
-               constraint: a sweep that separates them diverges). Each iteration is one
-               triangular solve of the scalar block (2.1 ms with the block LU, 10-11 ms
-               with MUMPS's), two of v*'s ILU and three matrix products.
+               solve is exact only on one rank. The scalar block changes slowly even
+               where the whole matrix does not, so its LU lags well where a lagged
+               whole-system LU does not (docs/performance.md); V and p must share a
+               block (the pressure is the multiplier of the area constraint: a sweep
+               that separates them diverges). Each iteration is one triangular solve of
+               the scalar block (hence the block LU, whose solve is the cheaper), two
+               of v*'s ILU and three matrix products.
     lagged-lu  (the default with flow = "none") GMRES on the current matrix,
                right-preconditioned by a MUMPS LU of an earlier step's matrix; when
                GMRES does not converge within `refactor_iterations`, the step is solved
@@ -40,8 +39,8 @@ Methods (scene [solver] method):
                trajectory does not depend on how fast the machine was at the time: two
                runs of a scene give the same numbers. Where the matrix changes slowly (the
                Killing benchmark's steady rotation) one factorisation serves many steps
-               at 2 iterations each; in a fast transient (the perturbed sphere's first
-               peak, 20-26 iterations) it falls back to a factorisation per step.
+               at a few iterations each; in a fast transient (the perturbed sphere's
+               first peak) it falls back to a factorisation per step.
     Both GMRES methods test rtol on the unpreconditioned residual, so the answer is the
     direct solve's to that tolerance.
     petsc      only the scene's `petsc_options` (prefix-free), for experiments.
@@ -90,7 +89,7 @@ FRESH_SPLIT_ITERATIONS = 200
 #: fieldsplit_v_ and fieldsplit_scalars_ of the solver's (scene petsc_options override).
 #: One rank: v* by ILU(1); the scalar block by PETSc's LU of vertex blocks in METIS's
 #: nested-dissection order (solver/linear/block_lu.py: its triangular solve, paid every
-#: iteration, is 5x faster than MUMPS's).
+#: iteration, is several times cheaper than MUMPS's).
 SERIAL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "ilu",
     "fieldsplit_v_pc_factor_levels": 1,
@@ -98,14 +97,13 @@ SERIAL_SPLIT_OPTIONS = {
     "fieldsplit_scalars_pc_python_type": "fluidsurf.solver.linear.block_lu.VertexBlockLU",
 }
 #: Several ranks: v* by ILU(1) on one block per rank overlapping by one layer of vertices
-#: (without the overlap, block Jacobi, 2 ranks need 19 iterations where 1 needs 12.5;
-#: with it 13.5); the scalar block likewise on one block per rank (ASM), but with
-#: SCALAR_OVERLAP layers, each block solved by the one-rank block LU. Measured on 2
-#: ranks (perturbed sphere start, mean ms a step at 13k vertices, where one rank takes
-#: 328-343; at 7k in brackets, one rank 141): overlap 1: 38 iterations, a refresh every
-#: step, 510 ms; overlap 3: 236; 4: 264; 5: 213-229 (92); 8: 225 (103). The whole block
-#: gathered on every rank (PCREDUNDANT), which repeats the whole solve on each: 280-286
-#: (132); MUMPS's distributed LU: 374 (168-203).
+#: (without the overlap, block Jacobi, the iterations grow with the ranks; with it they
+#: hardly do); the scalar block likewise on one block per rank (ASM), but with
+#: SCALAR_OVERLAP layers, each block solved by the one-rank block LU. 5 layers gave the
+#: cheapest step of the overlaps measured on 2 ranks (fewer: more iterations and
+#: refreshes), cheaper than the whole block gathered on every rank (PCREDUNDANT, which
+#: repeats the whole solve on each) and than MUMPS's distributed LU (docs/performance.md,
+#: "Size and ranks").
 SCALAR_OVERLAP = 5
 PARALLEL_SPLIT_OPTIONS = {
     "fieldsplit_v_pc_type": "asm",
@@ -124,11 +122,10 @@ class VertexInterleaving:
     within groups of fields.
 
     dolfinx's block matrix numbers a rank's dofs field by field (all V, then all v*, ...).
-    MUMPS factorises the same matrix in vertex-interleaved order about 15 % faster
-    (at the paper's resolution, one core: 371 ms against 435 ms per factorisation,
-    the same fill-reducing ordering options); a single mixed space would interleave
-    too, but its cell-dense sparsity (every field coupled to every other) makes the
-    factorisation twice as expensive. The permutation only reorders each rank's owned
+    MUMPS factorises the same matrix faster in vertex-interleaved order (the same
+    fill-reducing ordering options; docs/performance.md); a single mixed space would
+    interleave too, but its cell-dense sparsity (every field coupled to every other)
+    makes the factorisation dearer still. The permutation only reorders each rank's owned
     dofs, so it costs one copy of the matrix values a step and no communication.
 
     groups: lists of field indices (block order); each rank's rows hold the first
@@ -136,10 +133,8 @@ class VertexInterleaving:
     fields). fieldsplit groups v* apart from the scalar fields: each group is then a
     contiguous range of a rank's rows, so that serially its row block is a slice of the
     CSR arrays (solver/assembly/cell_assembly.py), and a block that is extracted (the scalar
-    block at its LU's refreshes; every block without the fast assembly) comes out 2.6x
-    faster than the same rows spread through every vertex (at the paper's resolution,
-    one core: four submatrices 4.3 against 11.6 ms; at 13k vertices 8.8 against 22.8 ms
-    on one rank, 15.5 against 18.6 ms on two).
+    block at its LU's refreshes; every block without the fast assembly) comes out
+    faster than the same rows spread through every vertex (docs/performance.md).
     """
 
     def __init__(self, A: PETSc.Mat, block_sizes: list[int], n_owned: int,
@@ -348,9 +343,8 @@ class MonolithicSolver:
                 per_vertex = None if v_per_vertex == 1 else (v_per_vertex, scalars_per_vertex)
                 split_rows, self._owns_split_rows = SplitRows.extract(A, splits, per_vertex), True
             self.split_rows = split_rows
-            # The scalar block is copied out only when its LU is refreshed (1 step in
-            # 10-20 in a transient), not every step (at 13k vertices 2 ms a step on one
-            # rank, 3 on two).
+            # The scalar block is copied out only when its LU is refreshed (a few steps
+            # in a transient), not every step.
             self._scalar_block = split_rows.scalar_block()
             self.sub_ksps = tuple(
                 self._sub_ksp(A.getComm(), f"{prefix}fieldsplit_{name}_", operator)
@@ -382,8 +376,7 @@ class MonolithicSolver:
             self._attempt_limit = LAGGED_SPLIT_ITERATIONS
         if method == "lagged-lu":
             # Steps with a fresh factorisation solve exactly with it: a preonly KSP on
-            # the same PC, which saves GMRES's residuals and matrix products (30-50 ms
-            # a step at the paper's resolution).
+            # the same PC, which saves GMRES's residuals and matrix products.
             fresh = PETSc.KSP().create(A.getComm())
             fresh.setType("preonly")
             fresh.setPC(pc)

@@ -255,7 +255,8 @@ class Solver:
             is cheaper or GMRES needs more than `refactor_iterations`), "direct" (MUMPS LU
             every step, the reference) or "petsc" (only `petsc_options`, prefix-free
             options). The GMRES methods give the direct answer to rtol (the residual's);
-            solver/linear/linear_solver.py has the measurements behind the choice.
+            solver/linear/linear_solver.py says why each, docs/performance.md has the
+            measurements behind the choice.
         rtol: the relative residual tolerance of GMRES; unset, the method's DEFAULT_RTOL,
             1e-10 for a method without one.
         refactor_iterations: with "lagged-lu", the most GMRES iterations on the lagged
@@ -287,7 +288,8 @@ DEFAULT_RTOL = {"fieldsplit": 1e-12}
 
 @dataclasses.dataclass(frozen=True)
 class Checks:
-    """Thresholds of the surface checks (`[checks]`), from measured runs.
+    """Thresholds of the surface checks (`[checks]`, solver/stepping/checks.py), from
+    measured runs.
 
     Attributes:
         enabled: false turns every check off (the non-finite values too), e.g. to look at
@@ -313,68 +315,17 @@ class Checks:
             triangles that are not neighbours intersect: a fold through the surface, which
             the per-cell checks cannot see (a vertex pushed through the opposite side
             keeps its triangles' quality and orientation). Gathered on rank 0, checked by
-            CGAL; measured 2026-12-18 on one process (2 shared cores): the search alone
-            3.8 / 15 / 77 ms on gmsh spheres at h = 0.1 / 0.05 / 0.025 (3,086 / 12,096 /
-            47,852 cells); on perturbed_sphere at the paper's h = 4.68e-2 (13,808 cells)
-            gather and search 18 ms against 0.075 s per step, i.e. 2.4 % of the run
-            with output.every = 10 (24 % at every = 1). false turns it off.
+            CGAL, at output steps only, where it costs a small part of a run
+            (docs/performance.md, "Figures behind the code's choices"). false turns it
+            off.
 
     Inverted triangles (a cell whose unit normal has a negative dot product with its
     normal at the previous step) and non-finite x, V, v, p are always failures.
 
-    Why these values, measured 2026-12-18 with `OPENBLAS_NUM_THREADS=1 fluidsurf run
-    SCENE --out DIR --overwrite --quiet --set surface.h=H --set time.t_end=T --set
-    output.every=1 --set checks.enabled=false [--set ...]` (every step's measures.csv
-    row; converged preset, normal-only mesh motion, unless said; q = minimum quality,
-    drift in degrees):
-
-    healthy runs                                        min q   max drift  area / volume
-    perturbed_sphere h = 0.1, t = 5 (t = 40: the same)  0.420   3.9        6.3e-5 / -
-    perturbed_sphere h = 0.15, t = 5                    0.604   8.9        6.3e-5 / -
-    perturbed_sphere h = 0.2, t = 5                     0.491   11.5       5.9e-5 / -
-    killing h = 0.1 / 0.15, t = 5                       0.480   0.93 / 1.0 6.9e-7 / -
-    torus_evolving h = 4.68e-2, t = 1                   0.223   4.5        4.2e-6 / -
-    torus_evolving h = 0.1, t = 1                       0.22    11.7       -
-    no_flow h = 0.1, t = 5 (area by the penalty alone)  0.445   3.8        4.3e-2 / -
-    volume_constraint h = 0.15, t = 10, "penalty"       0.672   10.1       1.7e-4 / 5.3e-2
-    spontaneous_curvature / no_bending h = 0.1          0.411 / 0.480  3.9 / 1.0
-
-    broken runs                                  first past the default    then
-    perturbed_sphere h = 0.1, preset "paper"     drift 22.6 at t = 0.485   q < 0.1 at t = 1.0,
-                                                 (14.2 at t = 0.466)       area +10 % at 1.3,
-                                                                           +3800 % at t = 4
-    the same at h = 4.68e-2 (the paper's h)      drift 21.3 at t = 0.936   sigma_S grows from
-                                                                           t = 0.9, q < 0.1 at
-                                                                           1.42, area 11x at 3
-    perturbed_sphere h = 0.1, tau = 0.05         q 0.097 at t = 0.5        q 0.073 at t = 1.25
-                                                 (0.117 at t = 0.45)       (drift <= 10.4)
-    torus_evolving h = 0.1, t = 4                drift 20.1 at t = 1.333   q < 0.1 at 1.79,
-                                                                           1e-4 at t = 3
-    perturbed_sphere h = 0.2, t = 40             drift > 20 at t = 14.5    q < 0.3 at 15.7,
-                                                                           KSP fails at 22.1
-
-    The curvature mismatch ||Lap_S X - H nu|| / ||H|| (measured 2026-12-18, the same
-    way, converged preset; docs/mesh_motion.md, "Grid-scale wrinkling"): 0.05-0.09 on
-    gmsh's meshes at t = 0, the cotangent curvature's own error. Healthy runs:
-    perturbed_sphere h = 0.1 0.28 at t = 4 and 0.45 at t = 40 (slowly growing; the
-    quality stays 0.434), h = 0.15, tau = 0.01 0.20 at t = 1; torus_evolving h = 4.68e-2
-    0.21 at t = 4; killing h = 0.1 about 0.07 at t = 10. Wrinkling runs, whose shapes are
-    lost (the bending energy falls below the least of their genus): volume_constraint
-    (h = 0.1, without its roughness control) 0.27 at t = 4, 0.58 at t = 6, 1 at t = 7.4;
-    torus_evolving at h = 0.1 0.46 at t = 3.1, 0.72 at t = 4.7, 1 at t = 5.8;
-    oblate_vesicle 0.52 at t = 8.2, 0.87 at t = 9.4, 1 at t = 9.8; the paper preset's
-    breakdown passes 0.7 at t = 0.37, before its drift. max_curvature_mismatch = 1 stops
-    them where the energy no longer describes the surface, and warns at 0.7.
-
-    So min_quality = 0.1 (below the 0.3 a good run keeps; the healthy runs stay above
-    0.41, the torus at t = 1 at 0.22: q = 0.1 is a sliver with a 5 degree angle)
-    stops the large step, and max_normal_drift_deg = 20 (healthy: below 9 at h <= 0.15,
-    11.7 for the torus at h = 0.1 and t = 1) stops the paper preset where its sigma_S
-    starts to grow again, well before its area runs away, and the torus where its
-    triangles start to collapse. The area and volume thresholds are backstops above
-    what a penalty holds (4.3e-2 and 5.3e-2; the multipliers and the area correction
-    hold 1e-5). With warn_fraction = 0.7 the warnings come at drift 14 (paper preset
-    t = 0.47, torus t = 1.09) and q = 0.143 (tau = 0.05: step 9, t = 0.45).
+    The defaults lie between what healthy runs keep and where broken ones (the paper
+    preset, too large a step, the evolving torus at a coarse h) start to fail, well
+    before their area runs away; the runs measured are in docs/checks.md ("Where the
+    defaults come from").
     """
 
     enabled: bool = True

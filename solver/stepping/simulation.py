@@ -43,11 +43,10 @@ from fluidsurf.solver.scene.scene import Scene
 from fluidsurf.solver.stepping.time_step import StepSizeController
 
 
-#: C compiler flags for FFCx's kernels (dolfinx's default: -O2). Vectorised kernels make
-#: the block assembly 15 % faster at the paper's resolution (matrix blocks 87 -> 75 ms,
-#: alternating in one process, one core). Reassociating sums (-fassociative-math and the
-#: flags it needs) lets the compiler vectorise the kernels' reductions: all 11 matrix
-#: kernels 28 -> 21.5 ms a step at the paper's resolution (three alternating pairs). It
+#: C compiler flags for FFCx's kernels (dolfinx's default: -O2): vectorised kernels, and
+#: sums reassociated (-fassociative-math and the flags it needs) so that the compiler
+#: vectorises the kernels' reductions too; the kernels are most of the assembly's cost
+#: (docs/performance.md, "The step at the paper's resolution"). Reassociation
 #: changes results at round-off only; NaN and infinity keep their meaning (no
 #: -ffinite-math-only) and denormals theirs (no -ffast-math, whose flush-to-zero start-up
 #: code would change the whole process's arithmetic). The flags are part of FFCx's

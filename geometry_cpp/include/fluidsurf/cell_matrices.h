@@ -55,9 +55,9 @@ struct CellBlock {
 /// where A_bc = b.kernel(w_bc, b.constants, coordinates of cell c's nodes) and w_bc
 /// the block's coefficients at cell c's dofs. One loop over the cells calls all blocks'
 /// kernels for a cell in turn, so the coordinates are gathered once and the writes of
-/// one cell stay in the same rows (at the paper's resolution, 11 blocks: 40 % faster
-/// than a loop per block); gathering the coefficients there too, from values the
-/// cell's blocks share, saves dolfinx's packing of a table per form (5 ms a step).
+/// one cell stay in the same rows (cheaper than a loop per block: docs/performance.md);
+/// gathering the coefficients there too, from values the cell's blocks share, saves
+/// dolfinx's packing of a table per form.
 ///
 /// @param[in] blocks  the forms' kernels, coefficients, constants and positions.
 /// @param[in] x  node coordinates, shape (n_nodes, 3), row-major.

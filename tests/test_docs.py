@@ -8,9 +8,9 @@ code spans:
 - no link is absolute or leaves the repository.
 Checked everywhere, code included:
 - no text names a path outside the repository (`../`-paths that leave it, /work/...);
-- a repository path written in the text (`solver/simulation.py`, `tests/test_x.py::test_y`)
-  exists, so a moved or renamed file shows up here; a path with an upper-case placeholder
-  component (`demos/NAME.toml`) is a pattern, not a file.
+- a repository path written in the text (`solver/stepping/simulation.py`,
+  `tests/test_x.py::test_y`) exists, so a moved or renamed file shows up here; a path with
+  an upper-case placeholder component (`demos/NAME.toml`) is a pattern, not a file.
 Every table row has as many cells as its header (an unescaped | splits a cell), and a
 table whose last header cell names a source file (`forms/x.py`) quotes in its last
 column only code that is in that file: docs/method.md's tables of form lines.

@@ -14,8 +14,9 @@ Distributed meshes: the ``accumulate_*`` functions ADD the contributions of the 
 cells into caller-zeroed vertex arrays (pass the cells the rank owns, then sum ghost
 vertices across ranks); the finish functions (``normalize_rows_inplace``,
 ``update_normals_inplace``, ``curvature_from_gradient``, or ``out / mass[:, None]``) then
-act per vertex. The quadric-fitted normals follow the same pattern
-(:func:`accumulate_quadric_fit`, then :func:`fitted_normals_from_moments`).
+act per vertex. The quadric fits (normals, mean curvatures) follow the same pattern
+(:func:`accumulate_quadric_fit`, then :func:`fitted_normals_from_moments` or
+:func:`fitted_mean_curvatures_from_moments`).
 ``lumped_mass``, ``recover_scalar_gradient``, ``vertex_normals``,
 ``fitted_vertex_normals`` and ``curvature`` do both on a serial mesh. ``measure_mesh``
 returns per-call sums and extrema for the caller to reduce.
@@ -51,6 +52,7 @@ __all__ = [
     "check_surface",
     "curvature",
     "curvature_from_gradient",
+    "fitted_mean_curvatures_from_moments",
     "fitted_normals_from_moments",
     "fitted_vertex_normals",
     "lumped_mass",
@@ -379,6 +381,33 @@ def fitted_normals_from_moments(provisional_normals: npt.ArrayLike,
         moments: summed moments, ``(n_vertices, 20)``.
     """
     return _g.fitted_normals_from_moments(_coords(provisional_normals), _coords(moments))
+
+
+def fitted_mean_curvatures_from_moments(
+        moments: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Mean curvature of each vertex's fitted quadric graph, and where the fit exists.
+
+    From the summed moments of :func:`accumulate_quadric_fit`, per vertex the coefficients
+    ``[a, b, c, d, e]`` of the same equilibrated 5x5 solve as
+    :func:`fitted_normals_from_moments` (so ``fitted`` is exactly where that function uses
+    the quadric, not its plane fallback), and ``H = tr B`` of the graph
+    ``h = a u^2 + b u w + c w^2 + d u + e w`` at ``u = w = 0``::
+
+        H = ((1 + e^2) 2a - 2 d e b + (1 + d^2) 2c) / (1 + d^2 + e^2)^(3/2)
+
+    with the normal on the side of the provisional normals (outward: unit sphere ``-2``).
+    Frame-invariant, so the frames are not needed; exact on a quadric graph over the
+    frame's tangent plane.
+
+    Args:
+        moments: summed moments, ``(n_vertices, 20)``.
+
+    Returns:
+        ``(mean, fitted)``: float64 ``(n_vertices,)``, ``NaN`` where not fitted (valence
+        < 5, degenerate 1-ring, zero moments; threshold :data:`QUADRIC_FIT_RCOND`), and
+        bool ``(n_vertices,)``.
+    """
+    return _g.fitted_mean_curvatures_from_moments(_coords(moments))
 
 
 # -- serial conveniences -------------------------------------------------------------------

@@ -16,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace py = pybind11;
 using namespace fluidsurf;
@@ -374,6 +375,15 @@ PYBIND11_MODULE(_geometry, m) {
       },
       py::arg("provisional_normals"), py::arg("moments"),
       "normals of the fitted quadric graphs (plane-fit fallback)");
+
+  m.def(
+      "fitted_mean_curvatures_from_moments",
+      [](const py::object& moments) {
+        FittedMeanCurvatures r =
+            fitted_mean_curvatures_from_moments(in_x20(moments, "moments", -1));
+        return py::make_tuple(std::move(r.mean), std::move(r.fitted));
+      },
+      py::arg("moments"), "(H, fitted) of the fitted quadric graphs (H NaN where not fitted)");
 
   m.def(
       "quadric_fit_frame",

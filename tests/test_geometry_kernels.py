@@ -567,3 +567,44 @@ def test_quadric_fit_argument_checks(jittered):
         geometry.fitted_vertex_normals(x, cells, -1)
     with pytest.raises(ValueError, match="passes must be a non-negative integer"):
         geometry.fitted_vertex_normals(x, cells, 1.5)
+
+
+def ref_fitted_mean_curvatures(moments):
+    """H = tr B at the vertex of each determined 5x5 fit (NaN elsewhere), and the mask."""
+    upper = np.triu_indices(5)
+    mean, fitted = np.full(len(moments), np.nan), np.zeros(len(moments), dtype=bool)
+    for v in range(len(moments)):
+        m = np.zeros((5, 5))
+        m[upper] = moments[v, :15]
+        m = m + np.triu(m, 1).T
+        c = ref_solve_equilibrated(m, moments[v, 15:], geometry.QUADRIC_FIT_RCOND)
+        if c is not None:
+            a, b, cc, d, e = c
+            mean[v] = ((1 + e * e) * 2 * a - 2 * d * e * b + (1 + d * d) * 2 * cc) / (
+                1 + d * d + e * e) ** 1.5
+            fitted[v] = True
+    return mean, fitted
+
+
+def test_fitted_mean_curvatures_match_numpy_reference(jittered):
+    """On the jittered sphere (every vertex fitted, H near -2) and on the tetrahedron
+    (valence 3: none), with a zero row (a vertex in no cell) appended."""
+    x, cells = jittered
+    provisional = geometry.vertex_normals(x, cells, "angle")
+    moments = np.zeros((len(x) + 1, geometry.QUADRIC_MOMENT_COLUMNS))
+    geometry.accumulate_quadric_fit(x, cells, provisional, moments[:-1])
+    mean, fitted = geometry.fitted_mean_curvatures_from_moments(moments)
+    assert mean.dtype == np.float64 and fitted.dtype == np.bool_
+    reference, reference_fitted = ref_fitted_mean_curvatures(moments)
+    assert np.array_equal(fitted, reference_fitted)
+    assert fitted[:-1].all() and not fitted[-1] and np.isnan(mean[-1])
+    assert_close(mean[:-1], reference[:-1], 1e-10)
+    assert np.max(np.abs(mean[:-1] + 2.0)) < 0.1
+    tx = np.array([[1.3, 1, 1], [1, -1, -1], [-1, 1, -1.2], [-1, -1, 1]], dtype=float)
+    tcells = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]], dtype=np.int32)
+    tmoments = np.zeros((4, 20))
+    geometry.accumulate_quadric_fit(tx, tcells, tx, tmoments)
+    tmean, tfitted = geometry.fitted_mean_curvatures_from_moments(tmoments)
+    assert not tfitted.any() and np.isnan(tmean).all()
+    with pytest.raises(ValueError, match=r"^moments must be .*\(n_vertices, 20\)"):
+        geometry.fitted_mean_curvatures_from_moments(np.zeros((len(x), 15)))

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
+from fluidsurf.solver.mesh import gradient_fit
 from fluidsurf.solver.scene.scene import scene_from_dict
 from fluidsurf.solver.stepping.checks import curvature_mismatch
 from fluidsurf.solver.stepping.simulation import Simulation
@@ -127,3 +128,26 @@ def test_the_ring_average_keeps_smooth_fields_to_about_second_order():
     order = np.log(errors[0] / errors[1]) / np.log(2.0)
     print("ring average errors", errors, "order", order)
     assert order > 1.5
+
+
+def test_the_fitted_mean_curvature_is_the_height_fits_curvature():
+    """VertexGeometry.fitted_mean_curvature (the C++ solve per vertex) against the formula
+    on the height fits of gradient_fit.solve_fits (batched NumPy) on a gmsh unit sphere:
+    the same vertices fitted, the same H on them."""
+    simulation = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2}}),
+                            MPI.COMM_SELF)
+    geometry = simulation.geometry
+    normals = np.ascontiguousarray(simulation.normals)
+    mean, fitted = geometry.fitted_mean_curvature(normals)
+    moments = geometry._fit_moments(normals)
+    coefficients, reference_fitted = gradient_fit.solve_fits(
+        moments, np.zeros((len(moments), gradient_fit.FIELD_COLUMNS)))
+    a, b, c, d, e = coefficients[:, :, gradient_fit.FITTED - 1].T
+    reference = ((1.0 + e * e) * 2.0 * a - 2.0 * d * e * b + (1.0 + d * d) * 2.0 * c) / (
+        1.0 + d * d + e * e) ** 1.5
+    assert mean.shape == fitted.shape == (geometry.n_local,)
+    assert np.array_equal(fitted, reference_fitted)
+    assert 0 < np.count_nonzero(~fitted) < 0.01 * len(fitted)  # gmsh's valence-4 vertices
+    assert np.max(np.abs(mean[fitted] - reference[fitted])) < 1e-12
+    assert np.isnan(mean[~fitted]).all()
+    assert np.max(np.abs(mean[fitted] + 2.0)) < 0.1

@@ -1,4 +1,5 @@
-// Quadric (height-function) fitted vertex normals; conventions and formulas in geometry.h.
+// Quadric (height-function) fitted vertex normals and mean curvatures; conventions and
+// formulas in geometry.h.
 #include "fluidsurf/geometry.h"
 
 #include "internal.h"
@@ -6,6 +7,7 @@
 #include <Eigen/Dense>
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -80,6 +82,24 @@ bool solve_equilibrated(const Eigen::Matrix<double, N, N>& m, const Eigen::Matri
   return true;
 }
 
+using Mat5 = Eigen::Matrix<double, 5, 5>;
+using Vec5 = Eigen::Matrix<double, 5, 1>;
+
+/// The per-vertex solve of the quadric fit, shared by fitted_normals_from_moments and
+/// fitted_mean_curvatures_from_moments so that both decide "determined" alike: unpacks row
+/// i of the summed moments into the 5 x 5 system (m, r) (kept for the plane fallback) and
+/// solves it by solve_equilibrated<5>. True with coef = [a, b, c, d, e] of
+/// h = a u^2 + b u w + c w^2 + d u + e w if the fit is determined; false (coef untouched)
+/// otherwise.
+bool solve_quadric_fit(const Eigen::Ref<const RowMatrixX20d>& moments, Eigen::Index i, Mat5& m,
+                       Vec5& r, Vec5& coef, Eigen::Index* eigen_count) {
+  for (int a = 0; a < 5; ++a) {
+    for (int b = a; b < 5; ++b) m(a, b) = m(b, a) = moments(i, packed(a, b));
+    r[a] = moments(i, 15 + a);
+  }
+  return solve_equilibrated<5>(m, r, coef, eigen_count);
+}
+
 }  // namespace
 
 void quadric_fit_frame(const Eigen::Vector3d& provisional_normal, Eigen::Vector3d& t1,
@@ -139,8 +159,6 @@ RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& p
                                          Eigen::Index* eigen_decompositions) {
   const Eigen::Index n_vertices = provisional_normals.rows();
   require_rows(moments.rows(), n_vertices, "moments", "(n_vertices, 20)");
-  using Mat5 = Eigen::Matrix<double, 5, 5>;
-  using Vec5 = Eigen::Matrix<double, 5, 1>;
   using Mat2 = Eigen::Matrix2d;
   using Vec2 = Eigen::Vector2d;
   RowMatrixX3d out(n_vertices, 3);
@@ -150,14 +168,9 @@ RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& p
     Vec3 t1, t2, n;
     quadric_fit_frame(provisional_normals.row(i).transpose(), t1, t2, n);
     Mat5 m;
-    Vec5 r;
-    for (int a = 0; a < 5; ++a) {
-      for (int b = a; b < 5; ++b) m(a, b) = m(b, a) = moments(i, packed(a, b));
-      r[a] = moments(i, 15 + a);
-    }
+    Vec5 r, coef;
     double slope_u = 0.0, slope_w = 0.0;
-    Vec5 coef;
-    if (solve_equilibrated<5>(m, r, coef, eigen_decompositions)) {
+    if (solve_quadric_fit(moments, i, m, r, coef, eigen_decompositions)) {
       slope_u = coef[3];
       slope_w = coef[4];
     } else {
@@ -171,6 +184,29 @@ RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& p
     }
     Vec3 nu = n - slope_u * t1 - slope_w * t2;  // |nu| >= 1: never zero
     out.row(i) = nu.normalized().transpose();
+  }
+  return out;
+}
+
+FittedMeanCurvatures fitted_mean_curvatures_from_moments(
+    const Eigen::Ref<const RowMatrixX20d>& moments, Eigen::Index* eigen_decompositions) {
+  const Eigen::Index n_vertices = moments.rows();
+  FittedMeanCurvatures out;
+  out.mean.resize(n_vertices);
+  out.fitted.resize(n_vertices);
+  if (eigen_decompositions != nullptr) *eigen_decompositions = 0;
+  for (Eigen::Index i = 0; i < n_vertices; ++i) {
+    Mat5 m;
+    Vec5 r, c;
+    out.fitted[i] = solve_quadric_fit(moments, i, m, r, c, eigen_decompositions);
+    if (!out.fitted[i]) {
+      out.mean[i] = std::numeric_limits<double>::quiet_NaN();
+      continue;
+    }
+    // tr B at u = w = 0 of the graph h: h_uu = 2a, h_uw = b, h_ww = 2c, h_u = d, h_w = e.
+    const double d = c[3], e = c[4], g = 1.0 + d * d + e * e;
+    out.mean[i] = ((1.0 + e * e) * 2.0 * c[0] - 2.0 * d * e * c[1] + (1.0 + d * d) * 2.0 * c[2]) /
+                  (g * std::sqrt(g));
   }
   return out;
 }

@@ -1,6 +1,6 @@
-// GoogleTest suite of the quadric-fitted vertex normals (fitted_normals.cpp): convergence on
-// a jittered icosphere, exact reproduction of a quadric graph, low-valence fallback,
-// partition independence and argument checks.
+// GoogleTest suite of the quadric-fitted vertex normals and mean curvatures
+// (fitted_normals.cpp): convergence on a jittered icosphere, exact reproduction of a quadric
+// graph, low-valence fallback, partition independence and argument checks.
 #include "fluidsurf/geometry.h"
 
 #include "test_meshes.h"
@@ -132,6 +132,57 @@ Pillow pillow(int n) {
   }
   p.mesh = make_mesh(pts, tris);
   return p;
+}
+
+/// The graph z = a x^2 + b x y + c y^2 + d x + e y.
+struct QuadricGraph {
+  double a, b, c, d, e;
+  double operator()(double x, double y) const {
+    return a * x * x + b * x * y + c * y * y + d * x + e * y;
+  }
+  /// Mean curvature (tr B, upward normal) at the origin: with f_x = d, f_y = e,
+  /// f_xx = 2a, f_xy = b, f_yy = 2c, the divergence of grad f / sqrt(1 + |grad f|^2) is
+  /// ((1 + f_y^2) f_xx - 2 f_x f_y f_xy + (1 + f_x^2) f_yy) / (1 + f_x^2 + f_y^2)^(3/2).
+  double mean_curvature_at_origin() const {
+    return ((1 + e * e) * 2 * a - 2 * d * e * b + (1 + d * d) * 2 * c) /
+           std::pow(1 + d * d + e * e, 1.5);
+  }
+};
+
+/// An open fan: vertex 0 at the origin, ring vertex j + 1 at (x_j, y_j, graph(x_j, y_j)),
+/// cells (0, j, j + 1) around it (ring counter-clockwise: upward cell normals).
+Mesh fan(const std::vector<Eigen::Vector2d>& ring, const QuadricGraph& graph) {
+  std::vector<Eigen::Vector3d> pts = {Eigen::Vector3d::Zero()};
+  std::vector<std::array<int, 3>> tris;
+  const int k = static_cast<int>(ring.size());
+  for (int j = 0; j < k; ++j) {
+    pts.push_back({ring[j][0], ring[j][1], graph(ring[j][0], ring[j][1])});
+    tris.push_back({0, j + 1, (j + 1) % k + 1});
+  }
+  return make_mesh(pts, tris);
+}
+
+/// Ring points at the given angles (rad) and radii.
+std::vector<Eigen::Vector2d> ring_at(const std::vector<double>& angles,
+                                     const std::vector<double>& radii) {
+  std::vector<Eigen::Vector2d> ring;
+  for (std::size_t j = 0; j < angles.size(); ++j)
+    ring.emplace_back(radii[j] * std::cos(angles[j]), radii[j] * std::sin(angles[j]));
+  return ring;
+}
+
+/// An irregular valence-7 ring of radius about 0.1 around the origin.
+std::vector<Eigen::Vector2d> irregular_ring() {
+  return ring_at({0.0, 0.8, 1.9, 2.6, 3.5, 4.4, 5.5}, {0.10, 0.13, 0.08, 0.11, 0.09, 0.125, 0.07});
+}
+
+/// Moments row of the fan's centre (vertex 0), provisional normal e_z.
+Eigen::Matrix<double, 1, 20> centre_moments(const Mesh& m) {
+  RowMatrixX3d up = RowMatrixX3d::Zero(m.x.rows(), 3);
+  up.col(2).setOnes();
+  RowMatrixX20d moments = RowMatrixX20d::Zero(m.x.rows(), kQuadricMomentColumns);
+  accumulate_quadric_fit(m.x, m.cells, up, moments);
+  return moments.row(0);
 }
 
 }  // namespace
@@ -388,6 +439,131 @@ TEST(FittedNormals, CholeskyDecidesAllButTheSystemsNearTheThreshold) {
   EXPECT_EQ(near_eigen, 3);
   EXPECT_GT((decided.row(0) - up.row(0)).norm(), 0.1);    // accepted: a slope
   EXPECT_LT((decided.row(1) - up.row(1)).norm(), 1e-15);  // refused twice: the frame normal
+}
+
+TEST(FittedMeanCurvatures, ExactOnAQuadricGraph) {
+  // Provisional normal e_z: the frame's tangent plane is the xy plane (rotated: u = -y,
+  // w = x), over which the graph is exactly a quadric through the vertex, so the fit and its
+  // curvature are exact. The sphere cap z = -(x^2 + y^2) / 2 has H = -2 (unit sphere,
+  // outward normal); the others are tilted (a slope at the vertex) and one is a saddle.
+  const std::vector<QuadricGraph> graphs = {{-0.5, 0.0, -0.5, 0.0, 0.0},
+                                            {0.3, -0.2, 0.1, 0.25, -0.15},
+                                            {0.7, 0.4, -0.3, -0.4, 0.6},
+                                            {-1.2, 0.5, 0.8, 0.0, 1.5}};
+  RowMatrixX20d moments(static_cast<Eigen::Index>(graphs.size()), kQuadricMomentColumns);
+  for (std::size_t g = 0; g < graphs.size(); ++g)
+    moments.row(static_cast<Eigen::Index>(g)) = centre_moments(fan(irregular_ring(), graphs[g]));
+  Eigen::Index eigen = -1;
+  const FittedMeanCurvatures h = fitted_mean_curvatures_from_moments(moments, &eigen);
+  ASSERT_EQ(h.mean.size(), moments.rows());
+  ASSERT_EQ(h.fitted.size(), moments.rows());
+  EXPECT_EQ(eigen, 0);
+  EXPECT_NEAR(h.mean[0], -2.0, 1e-12);
+  for (std::size_t g = 0; g < graphs.size(); ++g) {
+    const auto i = static_cast<Eigen::Index>(g);
+    EXPECT_TRUE(h.fitted[i]) << "graph " << g;
+    EXPECT_NEAR(h.mean[i], graphs[g].mean_curvature_at_origin(), 1e-12) << "graph " << g;
+  }
+  // Every interior top vertex of the jittered pillow (z = 1 + q, valence 6), each with its
+  // own slope: H there is the graph's, shifted to that vertex.
+  const Pillow p = pillow(10);
+  RowMatrixX3d provisional = vertex_normals(p.mesh.x, p.mesh.cells, NormalWeighting::angle);
+  for (int i = 0; i <= p.n; ++i)
+    for (int j = 0; j <= p.n; ++j) provisional.row(p.top_index(i, j)) << 0.0, 0.0, 1.0;
+  RowMatrixX20d pillow_moments = RowMatrixX20d::Zero(p.mesh.x.rows(), kQuadricMomentColumns);
+  accumulate_quadric_fit(p.mesh.x, p.mesh.cells, provisional, pillow_moments);
+  const FittedMeanCurvatures hp = fitted_mean_curvatures_from_moments(pillow_moments);
+  double err = 0.0;
+  for (int i = 1; i < p.n; ++i)
+    for (int j = 1; j < p.n; ++j) {
+      const int v = p.top_index(i, j);
+      const double x = p.mesh.x(v, 0), y = p.mesh.x(v, 1);
+      const QuadricGraph local{0.3, -0.2, 0.1, 0.6 * x - 0.2 * y, -0.2 * x + 0.2 * y};
+      ASSERT_TRUE(hp.fitted[v]);
+      err = std::max(err, std::abs(hp.mean[v] - local.mean_curvature_at_origin()));
+    }
+  EXPECT_LT(err, 1e-12);
+}
+
+TEST(FittedMeanCurvatures, DeterminedExactlyWhereTheNormalFitUsesTheQuadric) {
+  // Rows: (0) the irregular valence-7 fan (determined); (1) a valence-4 fan (rank 4 < 5);
+  // (2) a degenerate valence-6 ring: its neighbours on a circle through the vertex,
+  // x^2 + y^2 - 0.2 x = 0, so [1, 0, 1, -0.2, 0] (in x, y; a circle through the origin
+  // in u, w as well) is a null vector of M; (3) zero moments (a vertex in no cell).
+  // Each is non-planar and asymmetric, so the normal of the quadric fit differs from that
+  // of the plane fit: fitted_normals_from_moments shows which of the two it used.
+  const QuadricGraph graph{0.3, -0.2, 0.1, 0.25, -0.15};
+  const double pi = std::acos(-1.0);
+  std::vector<Eigen::Vector2d> circle;
+  for (double t : {0.3, 0.9, 1.6, 2.4, 3.9, 5.2})  // on the circle of centre (0.1, 0)
+    circle.emplace_back(0.1 + 0.1 * std::cos(pi - t), 0.1 * std::sin(pi - t));
+  for (const auto& q : circle) ASSERT_NEAR(q.squaredNorm() - 0.2 * q[0], 0.0, 1e-17);
+  RowMatrixX20d moments = RowMatrixX20d::Zero(4, kQuadricMomentColumns);
+  moments.row(0) = centre_moments(fan(irregular_ring(), graph));
+  moments.row(1) =
+      centre_moments(fan(ring_at({0.1, 1.7, 3.0, 4.9}, {0.1, 0.12, 0.08, 0.11}), graph));
+  moments.row(2) = centre_moments(fan(circle, graph));
+  RowMatrixX3d up = RowMatrixX3d::Zero(4, 3);
+  up.col(2).setOnes();
+
+  const FittedMeanCurvatures h = fitted_mean_curvatures_from_moments(moments);
+  const RowMatrixX3d normals = fitted_normals_from_moments(up, moments);
+  const std::vector<bool> expected = {true, false, false, false};
+  Eigen::Vector3d t1, t2, n;
+  quadric_fit_frame(Eigen::Vector3d::UnitZ(), t1, t2, n);
+  for (Eigen::Index i = 0; i < 4; ++i) {
+    EXPECT_EQ(h.fitted[i], expected[i]) << "row " << i;
+    EXPECT_EQ(std::isnan(h.mean[i]), !expected[i]) << "row " << i;
+    // The plane fit h = d u + e w from the same moments (its 2 x 2 block; none if zero).
+    const Eigen::Matrix2d m2{{moments(i, 12), moments(i, 13)}, {moments(i, 13), moments(i, 14)}};
+    const Eigen::Vector2d r2(moments(i, 18), moments(i, 19));
+    const Eigen::Vector2d slope =
+        m2.determinant() > 0.0 ? Eigen::Vector2d(m2.inverse() * r2) : Eigen::Vector2d::Zero();
+    const Eigen::Vector3d plane = (n - slope[0] * t1 - slope[1] * t2).normalized();
+    const double from_plane = (normals.row(i).transpose() - plane).norm();
+    if (h.fitted[i])
+      EXPECT_GT(from_plane, 1e-3) << "row " << i << ": the normal fit used the plane";
+    else
+      EXPECT_LT(from_plane, 1e-12) << "row " << i << ": the normal fit used the quadric";
+  }
+  EXPECT_NEAR(h.mean[0], graph.mean_curvature_at_origin(), 1e-12);
+
+  // Near the threshold, where the eigen-decomposition decides: the systems of
+  // CholeskyDecidesAllButTheSystemsNearTheThreshold (lambda_min / lambda_max = 2 and
+  // 0.5 kQuadricFitRcond), accepted and refused alike by both functions.
+  RowMatrixX20d near = RowMatrixX20d::Zero(2, kQuadricMomentColumns);
+  for (int i = 0; i < 2; ++i) {
+    const double ratio = (i == 0 ? 2.0 : 0.5) * kQuadricFitRcond;
+    for (int a = 0; a < 5; ++a) near(i, a * 5 - a * (a - 1) / 2) = 1.0;
+    near(i, 13) = (1.0 - ratio) / (1.0 + ratio);
+    near(i, 18) = 1.0;
+  }
+  Eigen::Index eigen = -1, normal_eigen = -1;
+  const FittedMeanCurvatures hn = fitted_mean_curvatures_from_moments(near, &eigen);
+  const RowMatrixX3d nn = fitted_normals_from_moments(up.topRows(2), near, &normal_eigen);
+  EXPECT_EQ(eigen, 2);         // the two 5 x 5 systems
+  EXPECT_EQ(normal_eigen, 3);  // and the refused one's 2 x 2 fallback
+  EXPECT_TRUE(hn.fitted[0]);
+  EXPECT_FALSE(hn.fitted[1]);
+  EXPECT_EQ(hn.mean[0], 0.0);  // no quadric terms: a plane, H = 0
+  EXPECT_GT((nn.row(0) - up.row(0)).norm(), 0.1);
+  EXPECT_LT((nn.row(1) - up.row(1)).norm(), 1e-15);
+
+  // A closed mesh: every vertex of the jittered icosphere (valence 5 and 6) has a fit and
+  // H close to -2; on the tetrahedron (valence 3) none has.
+  const Mesh sphere = jittered_icosphere(3);
+  const RowMatrixX3d prov = vertex_normals(sphere.x, sphere.cells, NormalWeighting::angle);
+  RowMatrixX20d sphere_moments = RowMatrixX20d::Zero(sphere.x.rows(), kQuadricMomentColumns);
+  accumulate_quadric_fit(sphere.x, sphere.cells, prov, sphere_moments);
+  const FittedMeanCurvatures hs = fitted_mean_curvatures_from_moments(sphere_moments);
+  EXPECT_TRUE(hs.fitted.all());
+  EXPECT_LT((hs.mean.array() + 2.0).abs().maxCoeff(), 0.05);
+  const Mesh t = tetrahedron();
+  RowMatrixX20d tet_moments = RowMatrixX20d::Zero(4, kQuadricMomentColumns);
+  accumulate_quadric_fit(t.x, t.cells, t.x, tet_moments);
+  const FittedMeanCurvatures ht = fitted_mean_curvatures_from_moments(tet_moments);
+  EXPECT_FALSE(ht.fitted.any());
+  EXPECT_TRUE(ht.mean.array().isNaN().all());
 }
 
 TEST(FittedNormals, ArgumentChecks) {

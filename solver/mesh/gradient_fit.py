@@ -167,13 +167,6 @@ def solve_fits(moments: np.ndarray, field_sums: np.ndarray) -> tuple[np.ndarray,
     return coefficients, determined
 
 
-def solve_height_fits(moments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The height's fits alone: the coefficients (n, 5) of a u^2 + b u w + c w^2 + d u + e w
-    and whether each fit was determined (n,), by the rule of solve_fits."""
-    coefficients, fitted = solve_fits(moments, np.zeros((len(moments), FIELD_COLUMNS)))
-    return coefficients[:, :, FITTED - 1], fitted
-
-
 def chart_gradients(coefficients: np.ndarray, frames: np.ndarray, u=0.0, w=0.0) -> np.ndarray:
     """(n, 3, 3): row k the surface gradient of field component k at the point (u, w) of
     each fit's chart X = x_i + u t1 + w t2 + height(u, w) n: g^ab d_a f_k d_b X."""

@@ -254,21 +254,19 @@ class VertexGeometry:
     def fitted_mean_curvature(self, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The mean curvature H = tr B at each vertex of its 1-ring quadric fit through
         the vertex (the height fit of quadratic_fits in the frames of `normals`), and
-        whether the vertex has a fit (valence 5 or more), both (n_local,).
+        whether the vertex has a fit (valence 5 or more), both (n_local,); H is NaN
+        where there is none.
 
         For the graph height(u, w) = a u^2 + b u w + c w^2 + d u + e w over the tangent
         plane, H = ((1 + e^2) 2a - 2 d e b + (1 + d^2) 2c) / (1 + d^2 + e^2)^(3/2) at
-        u = w = 0 (unit sphere, outward normals: -2). Exact on a quadric, O(h^2) on
+        u = w = 0 (unit sphere, outward normals: -2), solved and evaluated per vertex in
+        C++ (geometry.fitted_mean_curvatures_from_moments). Exact on a quadric, O(h^2) on
         gmsh's spheres whatever the mesh's irregularity, and, unlike the recovered H,
         it moves with the vertex's own height above its neighbours: a roughness of the
         positions at the grid scale shows in it.
         """
         moments = self._fit_moments(np.ascontiguousarray(normals, dtype=np.float64))
-        coefficients, fitted = gradient_fit.solve_height_fits(moments)
-        a, b, c, d, e = coefficients.T
-        mean = ((1.0 + e * e) * 2.0 * a - 2.0 * d * e * b + (1.0 + d * d) * 2.0 * c) / (
-            1.0 + d * d + e * e) ** 1.5
-        return mean, fitted
+        return geometry.fitted_mean_curvatures_from_moments(moments)
 
     def grid_scale_curvature(self, normals: np.ndarray, recovered_mean: np.ndarray) -> np.ndarray:
         """The grid-scale part of the fitted mean curvature, H_fit - ring_average(H_fit),

@@ -23,8 +23,8 @@
 //       passes only the cells it owns and then sums the ghost-vertex entries across
 //       ranks (e.g. a dolfinx scatter_reverse with add), and
 //   (b) a per-vertex finish function (normalize_rows_inplace, update_normals_inplace,
-//       curvature_from_gradient, fitted_normals_from_moments, or the division
-//       out_i / mass_i),
+//       curvature_from_gradient, fitted_normals_from_moments,
+//       fitted_mean_curvatures_from_moments, or the division out_i / mass_i),
 // so the result is independent of the partition. Serial conveniences do both.
 // Reductions (measure_mesh) return sums / max / min over the given cells only, so that
 // the caller can MPI-reduce them.
@@ -260,7 +260,8 @@ Curvature curvature_from_gradient(const Eigen::Ref<const RowMatrixX3d>& normals,
                                   const Eigen::Ref<const VectorXd>& mass);
 
 // ---------------------------------------------------------------------------------------
-// Fitted (quadric / height-function) vertex normals, O(h^2) on irregular meshes
+// Fitted (quadric / height-function) vertex normals, O(h^2) on irregular meshes, and the
+// mean curvatures of the same fits
 // ---------------------------------------------------------------------------------------
 
 /// Number of columns of the quadric-fit moment array (15 + 5).
@@ -341,6 +342,33 @@ constexpr double kQuadricFitRcond = 1e-8;
 RowMatrixX3d fitted_normals_from_moments(const Eigen::Ref<const RowMatrixX3d>& provisional_normals,
                                          const Eigen::Ref<const RowMatrixX20d>& moments,
                                          Eigen::Index* eigen_decompositions = nullptr);
+
+/// Result of fitted_mean_curvatures_from_moments, both of shape (n_vertices,).
+struct FittedMeanCurvatures {
+  VectorXd mean;                                  ///< H of the fitted graph at x_i; NaN if !fitted
+  Eigen::Matrix<bool, Eigen::Dynamic, 1> fitted;  ///< the 5 x 5 fit is determined
+};
+
+/// Mean curvature of each vertex's quadric fit, from the summed moments of
+/// accumulate_quadric_fit alone: per vertex i, the coefficients [a, b, c, d, e] of step 1
+/// of fitted_normals_from_moments (the same solve, so `fitted` is exactly where that
+/// function uses the quadric and not the plane fallback), and
+///     H = ((1 + e^2) 2a - 2 d e b + (1 + d^2) 2c) / (1 + d^2 + e^2)^(3/2),
+/// tr B at u = w = 0 of the graph h = a u^2 + b u w + c w^2 + d u + e w over the tangent
+/// plane of the frame, with the normal on the side of the provisional normal (outward
+/// provisional normals: unit sphere H = -2). H is invariant under rotations of (u, w), so
+/// the frames are not needed. Exact if the surface is a quadric graph over the frame's
+/// tangent plane. Where the fit is not determined (valence < 5, a degenerate 1-ring,
+/// zero or non-finite moments), fitted = false and mean = NaN; there is no plane fallback
+/// (a plane has no curvature to offer).
+///
+/// @param[in] moments  summed moments, shape (n_vertices, 20).
+/// @param[out] eigen_decompositions  if not null: how many 5 x 5 systems were decided by
+///             the eigen-decomposition, not by the Cholesky bounds.
+/// @return H and the mask, shape (n_vertices,) each. Never throws on the values of
+///         `moments` (its shape is fixed by its type).
+FittedMeanCurvatures fitted_mean_curvatures_from_moments(
+    const Eigen::Ref<const RowMatrixX20d>& moments, Eigen::Index* eigen_decompositions = nullptr);
 
 // ---------------------------------------------------------------------------------------
 // Serial conveniences (accumulate over all cells, then finish)

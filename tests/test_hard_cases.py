@@ -13,6 +13,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 
 from conftest import FLUIDSURF, ROOT, run_command, write_fused_spheres
 from test_solver import simulate
@@ -102,6 +103,26 @@ def test_the_evolving_torus_runs_with_ale_and_fails_without(tmp_path):
                                           'numerics.normal="evolved"', name="normal")
     assert normal.returncode != 0 and provenance["status"] == "failed"
     assert "normal drift" in provenance["error"] or "quality" in provenance["error"]
+
+
+@pytest.mark.slow
+def test_the_settled_torus_stays_smooth_with_the_roughness_control(tmp_path):
+    """h = 0.1 to t = 4 (the scene sets [numerics] roughness_control): the curvature
+    mismatch stays at 0.21 once the triangles have distorted (t ~ 1.2), and the bending
+    energy holds after the transient (19.323 at t = 1.2, 19.325 at t = 3.7, 19.303 at
+    t = 10). Without the
+    control the surface wrinkles at the grid scale: the mismatch is 0.43 at t = 3 and
+    1 at t = 5.8, where the check stops the run, and the energy falls below its bound
+    (docs/mesh_motion.md, "Grid-scale wrinkling")."""
+    result, provenance, rows = fluidsurf_run(tmp_path, "torus_evolving.toml", "surface.h=0.1",
+                                             "time.t_end=4", "output.every=20")
+    assert result.returncode == 0 and provenance["status"] == "done", result.stderr[-2000:]
+    settled = rows["t"] >= 1.5
+    print("curvature mismatch", rows["curvature_mismatch"].max(), "E_helfrich",
+          rows["E_helfrich"][settled][[0, -1]])
+    assert rows["curvature_mismatch"].max() < 0.3
+    assert abs(rows["E_helfrich"][-1] - rows["E_helfrich"][settled][0]) < 0.01
+    assert rows["E_helfrich"][-1] > 2 * np.pi**2 * (1 - 0.05)
 
 
 def test_a_large_deformation_runs_with_ale(tmp_path):

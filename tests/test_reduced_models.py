@@ -32,11 +32,13 @@ DEMO_SCENES = {
                                                                      "area correction"]
                                    + PROJECTION),
     "torus_fixed.toml": (["v", "p"], ["viscous", "normal penalty", "inertia", "incompressibility"]),
-    "torus_evolving.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
+    "torus_evolving.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION
+                            + ["roughness control"]),
     "volume_constraint.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier"] + PROJECTION
                                + ["roughness control"]),
     "large_deformation.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
-    "oblate_vesicle.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier", "ALE"] + PROJECTION),
+    "oblate_vesicle.toml": (["V", "v", "p", "H"], FULL + ["volume multiplier", "ALE"] + PROJECTION
+                            + ["roughness control"]),
     "fused_spheres.toml": (["V", "v", "p", "H"], FULL + ["ALE"] + PROJECTION),
 }
 

@@ -21,8 +21,10 @@ import warnings
 
 from fluidsurf.solver.errors import InputError, RunInterrupted, SurfaceError
 from fluidsurf.solver.logs import format_warning, quiet_logging
+from fluidsurf.solver.scene.surface_spec import KINDS, NORMAL_SOURCES
 
-SURFACE_KINDS = ("sphere", "ellipsoid", "torus", "perturbed-sphere", "harmonic-sphere")
+#: The shapes `fluidsurf surface KIND` makes; anything else names a file.
+SURFACE_KINDS = tuple(kind for kind in KINDS if kind != "file")
 
 
 def _surface_parser(subparsers) -> None:
@@ -49,9 +51,9 @@ def _surface_parser(subparsers) -> None:
     parser.add_argument("--amplitude", type=float, default=0.01,
                         help="harmonic sphere amplitude (default 0.01)")
     parser.add_argument("--normals", default="auto",
-                        help="initial normal source: auto | exact | gmsh | mesh-angle | "
-                        "mesh-area | mesh-fit (default auto: gmsh for CAD shapes, exact for "
-                        "the perturbed sphere, mesh-fit for files)")
+                        help="initial normal source: " + " | ".join(NORMAL_SOURCES)
+                        + " (default auto: gmsh for CAD shapes, exact for the perturbed "
+                        "sphere, mesh-fit for files)")
     parser.add_argument("--out", help="write the surface with nu, H, K (.xdmf, .pvd, .vtu, "
                         ".msh, .obj, .stl, ...)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

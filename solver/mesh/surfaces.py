@@ -538,10 +538,8 @@ def create_surface(spec: SurfaceSpec, comm: MPI.Comm = MPI.COMM_WORLD) -> Surfac
         all_normals = comm.bcast(raw.normals if comm.rank == 0 else None, root=0)
         node_input_index = np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
         normals = all_normals[node_input_index[vertex_geometry.node_of_dof]]
-    elif source == "mesh-fit":
-        normals = vertex_geometry.fitted_normals()
     else:
-        normals = vertex_geometry.vertex_normals(source.removeprefix("mesh-"))
+        normals = vertex_geometry.mesh_normals(source)
     normals = np.ascontiguousarray(normals, dtype=np.float64)
     return Surface(spec=spec, mesh=mesh, vertex_geometry=vertex_geometry, normals=normals,
                    normal_source=source, exact_shape=spec.exact_shape,

@@ -220,6 +220,16 @@ class VertexGeometry:
             self._angle_normals = normals.copy()
         return normals
 
+    def mesh_normals(self, source: str) -> np.ndarray:
+        """The vertex normals of the triangulation named as in [surface] normals and
+        [numerics] normal: "mesh-angle" | "mesh-area" (weighted averages of the triangle
+        normals) | "mesh-fit" (fitted_normals)."""
+        if source == "mesh-fit":
+            return self.fitted_normals()
+        if source in ("mesh-angle", "mesh-area"):
+            return self.vertex_normals(source.removeprefix("mesh-"))
+        raise ValueError(f"not a mesh normal source: {source!r}")
+
     def normal_drift_deg(self, normals: np.ndarray) -> float:
         """The largest angle (deg) between `normals` and the angle-weighted vertex normals
         of the mesh, over all vertices (global)."""

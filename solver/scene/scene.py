@@ -42,7 +42,7 @@ import typing
 
 from fluidsurf.solver.errors import InputError
 from fluidsurf.solver.scene.formula import Formula, parse_formula
-from fluidsurf.solver.scene.surface_spec import SurfaceSpec
+from fluidsurf.solver.scene.surface_spec import MESH_NORMAL_SOURCES, SurfaceSpec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,9 +130,10 @@ class Numerics:
         area_constraint: "discrete-divergence" | "curvature".
         area_penalty: include the omega_a penalty term.
         area_correction: the constraint restores the initial area each step.
-        normal: "evolved" (paper step 2) | "mesh" (angle-weighted normals of S^m) |
-            "mesh-fit" (quadric-fitted normals of S^m: tied to the mesh, and H, K from
-            them converge).
+        normal: "evolved" (paper step 2), or the normals of S^m by the names of
+            [surface] normals: "mesh-angle" | "mesh-area" (angle- or area-weighted vertex
+            normals) | "mesh-fit" (quadric-fitted: tied to the mesh, and H, K from them
+            converge).
         inertia: "oseen" | "newton".
         mesh_motion: "normal" (vertices move with V nu, the paper's motion) | "ale"
             (with V nu + w, w the tangential slide of least Dirichlet energy after the
@@ -411,8 +412,8 @@ RANGES: dict[tuple[str, str], tuple[typing.Callable, str]] = {
     ("numerics", "viscous"): (lambda v: v in ("covariant", "cartesian"), "covariant | cartesian"),
     ("numerics", "area_constraint"): (lambda v: v in ("discrete-divergence", "curvature"),
                                       "discrete-divergence | curvature"),
-    ("numerics", "normal"): (lambda v: v in ("evolved", "mesh", "mesh-fit"),
-                             "evolved | mesh | mesh-fit"),
+    ("numerics", "normal"): (lambda v: v in ("evolved",) + MESH_NORMAL_SOURCES,
+                             " | ".join(("evolved",) + MESH_NORMAL_SOURCES)),
     ("numerics", "inertia"): (lambda v: v in ("oseen", "newton"), "oseen | newton"),
     ("numerics", "mesh_motion"): (lambda v: v in ("normal", "ale"), "normal | ale"),
     ("numerics", "mesh_relaxation_rate"): (lambda v: 0 <= v <= 1e6,

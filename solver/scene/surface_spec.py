@@ -21,7 +21,10 @@ DEFAULT_L = 2
 DEFAULT_AMPLITUDE = 0.01
 #: The degrees of the harmonic sphere (l = 0 changes the area, l = 1 is a translation).
 HARMONIC_DEGREES = range(2, 9)
-NORMAL_SOURCES = ("auto", "exact", "gmsh", "mesh-angle", "mesh-area", "mesh-fit")
+#: Normals computed from a triangulation: the initial normals of [surface] normals, and
+#: the normals of S^m that [numerics] normal may take instead of the evolved ones.
+MESH_NORMAL_SOURCES = ("mesh-angle", "mesh-area", "mesh-fit")
+NORMAL_SOURCES = ("auto", "exact", "gmsh") + MESH_NORMAL_SOURCES
 # What "auto" resolves to: the CAD normal where gmsh has the CAD surface, the closed
 # form for the radially mapped perturbed and harmonic spheres (gmsh only knows the unit
 # sphere), and the triangulation's own normal for a file.
@@ -104,8 +107,8 @@ class SurfaceSpec:
                      'only with kind = "file" and a path to a .pvd series of frames')
         if self.kind == "file":
             _require(self.path is not None, "path", self.path, "a surface file path")
-            _require(self.normals in ("auto", "mesh-angle", "mesh-area", "mesh-fit"), "normals",
-                     self.normals, "auto | mesh-angle | mesh-area | mesh-fit for a file")
+            _require(self.normals in ("auto",) + MESH_NORMAL_SOURCES, "normals", self.normals,
+                     " | ".join(("auto",) + MESH_NORMAL_SOURCES) + " for a file")
             # The file's triangles are the mesh: h is not part of the spec (nor of a
             # state's scene fingerprint); the value given is kept for the warning.
             object.__setattr__(self, "_given_h", self.h)

@@ -3,7 +3,8 @@
 Per step m:
   1-3. geometry (C++, solver/mesh/vertex_geometry.py): X^m = X^(m-1) + tau V^(m-1) nu^(m-1);
        nu^m = normalise(nu^(m-1) - tau grad_S V^(m-1)) ("evolved") or the vertex normals
-       of S^m ("mesh"); B, H, K, ||B||^2 at the vertices of S^m from nu^m.
+       of S^m ("mesh-angle", "mesh-area", "mesh-fit"); B, H, K, ||B||^2 at the vertices
+       of S^m from nu^m.
   4.   assemble the monolithic block system in (V, v*, p[, H*]) into the matrix and
        vector allocated once, solve it (solver/linear/linear_solver.py), check the solve.
   5.   v^m = v* - tau grad_S p^m, recovered at the vertices.
@@ -604,9 +605,7 @@ class Simulation:
         if self.ale:
             self.mesh_velocity.x.array[: 3 * n] = mesh_velocity.ravel()
         if self.numerics["normal"] != "evolved":
-            self.normals[:] = (self.geometry.fitted_normals()
-                               if self.numerics["normal"] == "mesh-fit"
-                               else self.geometry.vertex_normals("angle"))
+            self.normals[:] = self.geometry.mesh_normals(self.numerics["normal"])
         self._update_geometry_coefficients()
 
     def _solve(self):

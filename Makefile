@@ -2,6 +2,8 @@
 #
 #   make demo    install what is missing, build what is stale, run the default demo
 #   make test    the same, then lint, the docs' links, the C++ (ctest) and Python (pytest) suites
+#   make test-fast  the same, but pytest -m "not slow": the tests marked slow (more than about
+#                2 s each: runs, demos, mpirun, convergence studies) are left out
 #   make lint    flake8 on the Python sources (settings in .flake8), clang-format --dry-run on
 #                geometry_cpp's C++ (settings in .clang-format)
 #   make docs    the Markdown checker (tests/test_docs.py): the links, paths and tables of
@@ -33,13 +35,17 @@ CPP_FORMATTED := $(shell find geometry_cpp -type f \( -name '*.h' -o -name '*.cp
 # Sections of the test suite: run one with `make test PYTEST_ARGS="-k curvature"`.
 PYTEST_ARGS ?=
 
-.PHONY: demo test deps install lint docs cpp-test pytest bench clean
+.PHONY: demo test test-fast deps install lint docs cpp-test pytest bench clean
 
 demo: install
 	$(VENV)/bin/fluidsurf run demos/perturbed_sphere.toml --out runs/demo --overwrite --set surface.h=0.08 \
 		--set time.t_end=1.0 --set output.every=10
 
 test: install lint docs cpp-test pytest
+
+# The tests marked slow (pyproject.toml's markers) left out; ctest takes seconds once built.
+test-fast: install lint docs cpp-test
+	$(PY) -m pytest -m "not slow" $(PYTEST_ARGS)
 
 lint: deps
 	$(PYTHON_SYSTEM) -m flake8

@@ -159,12 +159,14 @@ def thickened_torus_qualities(slide: bool, shape_weight: float = 0.0, steps: int
     return qualities[0], qualities[-1]
 
 
+@pytest.mark.slow
 def test_the_slide_keeps_the_triangles_of_a_thickening_torus():
     """Normal motion alone squeezes the triangles at the inner equator (0.81 -> 0.26
     here); the slide spreads them (0.34)."""
     assert thickened_torus_qualities(True)[0] > thickened_torus_qualities(False)[0] + 0.05
 
 
+@pytest.mark.slow
 def test_the_shape_energy_holds_the_triangles_of_a_surface_at_rest():
     """With the surface at rest the conformal condition alone lets the mesh drift (its
     minimum quality falls from 0.34 to 0.25 in 200 steps here); the shape energy holds
@@ -219,6 +221,7 @@ def killing_on_a_sliding_sphere(h, mesh_motion, sliding, t_end=0.5, tau=0.01):
     return error, angle.max()
 
 
+@pytest.mark.slow
 def test_killing_field_stays_steady_on_a_sliding_mesh():
     sizes = (0.2, 0.14, 0.1)
     static = [killing_on_a_sliding_sphere(h, "normal", sliding=False)[0] for h in sizes]

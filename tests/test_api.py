@@ -67,6 +67,7 @@ def test_version_matches_the_package_metadata():
     assert fluidsurf.__version__ == pyproject["project"]["version"]
 
 
+@pytest.mark.slow
 def test_load_run_reads_measures_scene_and_provenance(run_folder):
     run = fluidsurf.load_run(run_folder)
     with open(run_folder / "measures.csv") as file:
@@ -83,6 +84,7 @@ def test_load_run_reads_measures_scene_and_provenance(run_folder):
     assert "perturbed_sphere.toml" in repr(run)
 
 
+@pytest.mark.slow
 def test_scene_object_is_the_scene_that_ran(run_folder):
     from fluidsurf.solver.output.run_output import scene_to_toml
 
@@ -92,6 +94,7 @@ def test_scene_object_is_the_scene_that_ran(run_folder):
     assert tomllib.loads(scene_to_toml(scene.as_dict())) == fluidsurf.load_run(run_folder).scene
 
 
+@pytest.mark.slow
 def test_frames(run_folder):
     run = fluidsurf.load_run(run_folder)
     np.testing.assert_allclose(run.frame_times, run.measures["t"], atol=1e-12)
@@ -113,6 +116,7 @@ def test_frames(run_folder):
         run.frame(True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("present, missing", [
     ((), "no measures.csv and no scene.toml and no provenance.json"),
     (("measures.csv",), "no scene.toml and no provenance.json"),
@@ -132,6 +136,7 @@ def test_a_folder_that_is_not_a_run_is_refused(run_folder, tmp_path, present, mi
         fluidsurf.load_run(run_folder / "measures.csv")
 
 
+@pytest.mark.slow
 def test_a_run_without_frames_says_so(run_folder, tmp_path):
     folder = tmp_path / "no_frames"
     folder.mkdir()

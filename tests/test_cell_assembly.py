@@ -77,6 +77,7 @@ def test_fast_assembly_matches_the_block_assembly(name, tmp_path):
         assert np.abs(a.x.array - b.x.array).max() <= 1e-11 * scale
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_parallel_fast_assembly_matches_the_block_assembly():
     """Two ranks, one distributed mesh per scene: the full model, one without bending and

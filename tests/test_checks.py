@@ -61,6 +61,7 @@ def assert_failed_and_kept_the_last_good_state(result, provenance, rows, out, ke
     return message
 
 
+@pytest.mark.slow
 def test_the_paper_presets_breakdown_fails_with_the_last_good_state_kept(tmp_path):
     """Measured: drift 14.2 deg at t = 0.466, 22.6 at t = 0.485 (step 99); unchecked, the
     run goes on to "done" at t = 4 with the area 38 times A0 and q = 6e-4. The curvature
@@ -80,6 +81,7 @@ def test_the_paper_presets_breakdown_fails_with_the_last_good_state_kept(tmp_pat
 NORMAL_MOTION = ('numerics.mesh_motion="normal"', 'numerics.normal="evolved"')
 
 
+@pytest.mark.slow
 def test_a_step_too_large_for_the_mesh_fails_on_quality_and_warns_once(tmp_path):
     """tau = 0.05 at h = 0.1 with the vertices moving along the normal only: q 0.117 at
     step 9 (warning), 0.097 at step 10 (failure). (The ALE motion of the default keeps
@@ -94,6 +96,7 @@ def test_a_step_too_large_for_the_mesh_fails_on_quality_and_warns_once(tmp_path)
     assert provenance["check_warnings"] == [warnings[0].split("fluidsurf: warning: ", 1)[1]]
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_two_ranks_take_the_same_decision(tmp_path):
     overrides = ("surface.h=0.1", "time.tau=0.05", "time.t_end=1", "output.every=5",
@@ -105,6 +108,7 @@ def test_two_ranks_take_the_same_decision(tmp_path):
     assert parallel[0].returncode != 0
 
 
+@pytest.mark.slow
 def test_a_healthy_run_is_done_and_records_the_minimum_quality(tmp_path):
     result, provenance, rows, out = run(tmp_path, PERTURBED, "surface.h=0.15", "time.tau=0.01",
                                         "time.t_end=0.5", "output.every=10")
@@ -297,6 +301,7 @@ except SimulationFailure as error:
 """
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_two_ranks_fail_on_the_same_self_intersection(tmp_path):
     result = run_command(mpirun_command(2) + [sys.executable, "-c", TWO_RANKS_PUSH],

@@ -3,6 +3,7 @@
 import json
 import math
 
+import pytest
 from conftest import FLUIDSURF, run_command
 from fluidsurf.solver.mesh.surface_report import ERROR_KEYS, REPORT_KEYS
 
@@ -36,6 +37,7 @@ def test_every_built_surface_kind_is_a_command_line_kind():
     assert sorted(SURFACE_KINDS) == sorted(k for k in KINDS if k != "file")
 
 
+@pytest.mark.slow
 def test_harmonic_sphere_degree_and_amplitude_reach_the_surface():
     """--l and --amplitude build the mode; an l outside 2..8 is refused, naming it."""
     result = run_command([FLUIDSURF, "surface", "harmonic-sphere", "--l", "3", "--amplitude",
@@ -71,6 +73,7 @@ def _small_run(folder, *overrides):
     assert result.returncode == 0, result.stderr
 
 
+@pytest.mark.slow
 def test_plot_replots_one_run_and_overlays_several(tmp_path):
     """`fluidsurf plot DIR` writes a run's three plots again; `fluidsurf plot A B` one
     figure of both; --columns picks the panels; a folder that is no run is refused."""
@@ -108,6 +111,7 @@ def test_plot_replots_one_run_and_overlays_several(tmp_path):
     assert f"{tmp_path / 'again'}: not a run folder: no measures.csv" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_warning_is_one_line_of_fluidsurf_s_own(tmp_path):
     """FFCx captures Python's warnings into logging; the CLI prints them as its own lines."""
     mesh = tmp_path / "sphere.msh"

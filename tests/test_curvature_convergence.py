@@ -29,7 +29,7 @@ def reports(shape: str, normals: str, sizes=None):
 
 
 @pytest.mark.parametrize("shape, minimum_order", [
-    ("sphere", 1.7), ("ellipsoid", 1.7), ("torus", 1.4)])
+    ("sphere", 1.7), ("ellipsoid", 1.7), pytest.param("torus", 1.4, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("quantity", ["H", "K"])
 def test_order_with_exact_normals(shape, minimum_order, quantity):
     sizes, results = reports(shape, "exact")
@@ -54,7 +54,8 @@ def test_gmsh_cad_normals_are_exact(shape):
 # - mesh-angle (angle-weighted): normals converge at about order 1.2-1.5 in L2, but the
 #   curvature reconstructed from them does not converge (the gradient of an O(h) normal
 #   error is O(1)): H errors 0.13, 0.093, 0.075, 0.065 on the sphere for h = 0.2 ... 0.025.
-@pytest.mark.parametrize("shape", ["sphere", "ellipsoid", "torus"])
+@pytest.mark.parametrize("shape", ["sphere", "ellipsoid",
+                                   pytest.param("torus", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("quantity", ["normal", "H", "K"])
 def test_order_with_fitted_mesh_normals(shape, quantity):
     sizes, results = reports(shape, "mesh-fit")
@@ -68,7 +69,8 @@ def test_order_with_fitted_mesh_normals(shape, quantity):
     assert np.mean(orders) >= (1.7 if quantity == "normal" else 1.4), (errors, orders)
 
 
-@pytest.mark.parametrize("shape", ["sphere", "ellipsoid", "torus"])
+@pytest.mark.parametrize("shape", ["sphere", "ellipsoid",
+                                   pytest.param("torus", marks=pytest.mark.slow)])
 def test_angle_weighted_normals_converge_but_their_curvature_does_not(shape):
     sizes, results = reports(shape, "mesh-angle")
     h_mean = [r["h_mean"] for r in results]
@@ -80,7 +82,9 @@ def test_angle_weighted_normals_converge_but_their_curvature_does_not(shape):
     assert H_orders[-1] < 0.9
 
 
-@pytest.mark.parametrize("shape, chi", [("sphere", 2), ("torus", 0), ("ellipsoid", 2)])
+@pytest.mark.parametrize("shape, chi", [("sphere", 2),
+                                        pytest.param("torus", 0, marks=pytest.mark.slow),
+                                        ("ellipsoid", 2)])
 def test_gauss_bonnet(shape, chi):
     """int K dS -> 2 pi chi: the error falls under refinement and ends below 0.5 %."""
     sizes, results = reports(shape, "exact")

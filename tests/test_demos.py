@@ -18,6 +18,7 @@ DEMOS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("demo", sorted(DEMOS))
 def test_demo_quick(demo, tmp_path):
     """The --quick run and its figure; run again, the demo refuses before any work (the
@@ -57,6 +58,7 @@ def test_plot_only_needs_the_runs(tmp_path):
     assert result.returncode == 2 and "no such run folder" in result.stderr
 
 
+@pytest.mark.slow
 def test_python_api_demo(tmp_path):
     """demos/python_api.py: scene_from_dict, run_scene, load_run (measures and the last
     frame), Simulation stepped by hand, plot_runs; refused when run again."""
@@ -71,6 +73,7 @@ def test_python_api_demo(tmp_path):
     assert refused.returncode == 2 and "already holds a run" in refused.stderr
 
 
+@pytest.mark.slow
 def test_paper_preset_demo_runs(tmp_path):
     result = run_command([sys.executable, str(ROOT / "demos" / "fig3_killing.py"), "--quick",
                           "--preset", "paper", "--out", str(tmp_path)], timeout=600)
@@ -78,6 +81,7 @@ def test_paper_preset_demo_runs(tmp_path):
     assert "preset paper" in result.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_demo_quick_under_mpi(tmp_path):
     result = run_command(mpirun_command(2) + [
@@ -87,6 +91,7 @@ def test_demo_quick_under_mpi(tmp_path):
     assert (tmp_path / "fig1_perturbed_sphere.png").exists()
 
 
+@pytest.mark.slow
 def test_quick_convergence_study_has_second_order_in_h(tmp_path):
     """demos/convergence.py --quick: e on the Killing benchmark, h^2/tau fixed, three
     levels; the paper reports nearly second order in h. Also exercises the
@@ -132,6 +137,7 @@ def test_quick_convergence_study_has_second_order_in_h(tmp_path):
     assert (tmp_path / "work_precision_killing.png").exists()
 
 
+@pytest.mark.slow
 def test_convergence_defaults_to_fieldsplit_and_refuses_earlier_runs(tmp_path):
     command = [sys.executable, str(ROOT / "demos" / "convergence.py"), "--quick",
                "--benchmark", "killing", "--levels", "1", "--out", str(tmp_path)]
@@ -146,6 +152,7 @@ def test_convergence_defaults_to_fieldsplit_and_refuses_earlier_runs(tmp_path):
     assert again.returncode == 0, again.stderr[-2000:]
 
 
+@pytest.mark.slow
 def test_perturbed_transient_against_a_finer_reference_level(tmp_path):
     """--reference-level: the transient's errors are measured against a run one level
     finer than the table's, so every level of the table gets an error and an order;

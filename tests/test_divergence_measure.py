@@ -121,6 +121,7 @@ def test_vertices_of_low_valence_take_their_neighbours_continued_fits():
         assert error[~fitted].max() <= error[fitted].max()
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_fitted_gradients_are_the_same_on_two_ranks():
     """The fits' sums over owned cells and the continuation of low-valence vertices

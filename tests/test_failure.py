@@ -75,6 +75,7 @@ def assert_consistent_interruption(result, out, number):
     assert (out / "energies.png").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("number", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_ends_the_run_at_a_step_with_consistent_output(tmp_path, number):
     result, out = interrupted_run(tmp_path, number)
@@ -82,6 +83,7 @@ def test_a_signal_ends_the_run_at_a_step_with_consistent_output(tmp_path, number
     assert_consistent_interruption(result, out, number)
 
 
+@pytest.mark.slow
 def test_sigterm_to_mpirun_ends_both_ranks_at_the_same_step(tmp_path):
     """mpirun passes SIGTERM on to the ranks: they agree on the step to stop at (the
     exit code is mpirun's own, non-zero)."""
@@ -97,6 +99,7 @@ def write_scene(tmp_path, time_section: str, name: str = "scene.toml") -> str:
     return str(scene)
 
 
+@pytest.mark.slow
 def test_the_last_step_lands_on_t_end(tmp_path):
     scene = write_scene(tmp_path, "tau = 4.9e-3\nt_end = 0.1")
     result = run_command([FLUIDSURF, "run", scene, "--out", str(tmp_path / "a"), "--quiet"])
@@ -111,6 +114,7 @@ def test_the_last_step_lands_on_t_end(tmp_path):
     assert big.stdout.count("is larger than t_end") == 1
 
 
+@pytest.mark.slow
 def test_an_unwritable_output_folder_is_refused_before_any_work(tmp_path):
     scene = write_scene(tmp_path, "tau = 0.01\nt_end = 0.02")
     blocker = tmp_path / "a-file"
@@ -140,6 +144,7 @@ def test_the_folder_check_leaves_nothing_behind(tmp_path):
     assert not (tmp_path / "deep").exists()
 
 
+@pytest.mark.slow
 def test_overwrite_removes_the_earlier_runs_files_only(tmp_path):
     scene = write_scene(tmp_path, "tau = 0.01\nt_end = 0.2")
     out = tmp_path / "out"
@@ -155,6 +160,7 @@ def test_overwrite_removes_the_earlier_runs_files_only(tmp_path):
     assert (out / "notes.txt").read_text() == "mine\n"
 
 
+@pytest.mark.slow
 def test_an_error_is_printed_once_under_mpirun(tmp_path):
     scene = write_scene(tmp_path, "tau = 0.01\nt_end = 0.02")
     result = run_command(mpirun_command(2) + [FLUIDSURF, "run", scene, "--out",

@@ -37,6 +37,7 @@ def fluidsurf_run(tmp_path, scene: str, *overrides, name="run"):
 # -- where both motions work, they agree ---------------------------------------------------
 
 
+@pytest.mark.slow
 def test_ale_and_normal_motion_agree_as_h_falls():
     """The paper's perturbed sphere through its first E_N peak (t <= 0.3, tau = 0.447 h^2):
     the largest differences of E_N and E_T between the two motions, relative to the
@@ -54,6 +55,7 @@ def test_ale_and_normal_motion_agree_as_h_falls():
     assert np.all(fine < 0.8 * coarse)
 
 
+@pytest.mark.slow
 def test_ale_conserves_the_area_the_volume_and_the_angular_momentum():
     """The Killing benchmark (t <= 1, h = 0.14) and a flat spheroid with the volume
     multiplier (t <= 1): the area, the volume and |L| against the normal-only motion."""
@@ -82,6 +84,7 @@ def test_ale_conserves_the_area_the_volume_and_the_angular_momentum():
 # -- hard cases: ALE runs them, the normal motion breaks down -----------------------------------
 
 
+@pytest.mark.slow
 def test_the_evolving_torus_runs_with_ale_and_fails_without(tmp_path):
     """h = 0.1, t <= 1.6: past t ~ 1.3 the normal-only motion turns the normal over at the
     inner equator and the checks stop it; with ALE the run is done with its drift below
@@ -125,6 +128,7 @@ def test_the_settled_torus_stays_smooth_with_the_roughness_control(tmp_path):
     assert rows["E_helfrich"][-1] > 2 * np.pi**2 * (1 - 0.05)
 
 
+@pytest.mark.slow
 def test_a_large_deformation_runs_with_ale(tmp_path):
     """The perturbed sphere with r0 = 0.6 at h = 0.1 through its first peak (t <= 0.5)."""
     result, provenance, rows = fluidsurf_run(
@@ -137,6 +141,7 @@ def test_a_large_deformation_runs_with_ale(tmp_path):
     assert rows["E_helfrich"][-1] < 0.8 * rows["E_helfrich"][0]
 
 
+@pytest.mark.slow
 def test_a_non_convex_gmsh_file_runs_with_ale(tmp_path):
     """Two fused spheres written by demos/make_fused_spheres.py at h = 0.15, read back from
     the .msh file, relax with their area held."""

@@ -76,6 +76,7 @@ def test_l2_mode_on_a_coarse_mesh_oscillates_as_the_formula(tmp_path):
     assert fit["decay_rate"] == pytest.approx(mode.decay_rate, rel=RATE_TOLERANCE)
 
 
+@pytest.mark.slow
 def test_demo_help_and_refusal(tmp_path):
     """--help says what it costs; an output folder holding a run is refused before any
     work unless --overwrite."""

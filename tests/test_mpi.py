@@ -6,7 +6,7 @@ import pytest
 
 from conftest import FLUIDSURF, mpirun_command, run_command
 
-pytestmark = pytest.mark.mpi
+pytestmark = [pytest.mark.mpi, pytest.mark.slow]
 
 
 @pytest.mark.parametrize("arguments", [

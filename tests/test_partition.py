@@ -36,6 +36,7 @@ def test_partition_is_balanced_compact_and_repeatable(parts):
     assert not partition(indptr, indices, 1).any()
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_two_ranks_get_the_same_balanced_partition_in_every_run():
     command = mpirun_command(2) + [sys.executable, str(ROOT / "tests" / "mpi_partition.py"),

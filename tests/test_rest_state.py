@@ -57,6 +57,7 @@ def sphere_at_rest(H0: float) -> dict:
     return {"surface": {"kind": "sphere", "h": 0.2}, "model": {"H0": H0}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("H0", [0.0, -1.0])
 def test_a_sphere_at_rest_stays_at_rest(H0):
     """h = 0.2, tau = 0.02, t <= 20 (measured with the projection: E_N + E_T 7.6e-9 at
@@ -78,6 +79,7 @@ def test_without_the_projection_the_sphere_at_rest_drifts_as_a_rigid_body():
     assert rows[10.0]["P"] > 1e-3
 
 
+@pytest.mark.slow
 def test_the_volume_multiplier_no_longer_pushes_an_ellipsoid():
     """The ellipsoid of tests/test_volume_constraint.py with both constraints: the
     multiplier's and the tension's normal forces along the evolved normals (which drift

@@ -53,6 +53,7 @@ def added_curvature(surface: dict) -> tuple[Simulation, np.ndarray]:
     return simulation, simulation.mean_curvature.x.array[:n] - simulation.recovered_mean_curvature
 
 
+@pytest.mark.slow
 def test_on_a_smooth_surface_the_added_curvature_falls_at_second_order():
     """L2 norm of the added H, measured 2026-12-18: unit sphere 6.7e-3, 1.1e-3 at h = 0.2,
     0.1 (order 2.6, and 2.3 on to h = 0.025); the paper's perturbed sphere (r0 = 0.4)

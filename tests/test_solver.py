@@ -94,6 +94,7 @@ def test_the_covariant_viscous_form_is_the_literal_one_regrouped():
     assert np.abs(cartesian.getValuesCSR()[2] - literal).max() > 1e-3 * np.abs(literal).max()
 
 
+@pytest.mark.slow
 def test_killing_field_is_free_of_viscous_dissipation_under_the_covariant_operator():
     sizes = [0.2, 0.1, 0.05]
     covariant = [abs(killing_dissipation(h, "covariant")) for h in sizes]
@@ -131,6 +132,7 @@ def test_cartesian_reading_damps_a_killing_field():
 # -- the perturbed sphere under the converged preset ----------------------------------
 
 
+@pytest.mark.slow
 def test_converged_preset_agrees_between_tau_and_half_tau_through_the_first_peak():
     h, tau = 0.15, 4.9e-3  # the paper's tau
     t_end = 80 * tau
@@ -149,6 +151,7 @@ def test_converged_preset_agrees_between_tau_and_half_tau_through_the_first_peak
     assert np.argmax(fine["E_N"]) < len(fine["E_N"]) - 1
 
 
+@pytest.mark.slow
 def test_converged_preset_relaxes_the_perturbed_sphere():
     rows = simulate(perturbed_scene(0.15, 0.01), t_end=3.5, every=10)
     print("sigma_S", rows["sigma_S"][[0, -1]], "area drift",
@@ -162,6 +165,7 @@ def test_converged_preset_relaxes_the_perturbed_sphere():
 # -- the Killing benchmark -----------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_killing_benchmark_flattens_and_keeps_angular_momentum():
     """The rotation about y flattens the sphere (x and z extents grow first); |L| is kept
     up to discretisation error, which falls with refinement (h^2/tau fixed)."""
@@ -201,6 +205,7 @@ def test_a_failed_solve_names_step_and_time_and_keeps_the_output(tmp_path):
     assert float(state["t"]) == 0.0 and np.all(np.isfinite(state["x"]))
 
 
+@pytest.mark.slow
 def test_run_folder_holds_what_a_researcher_needs(tmp_path):
     scene = tmp_path / "scene.toml"
     scene.write_text('[surface]\nkind = "perturbed-sphere"\nh = 0.2\n[time]\ntau = 0.01\n'
@@ -221,6 +226,7 @@ def test_run_folder_holds_what_a_researcher_needs(tmp_path):
     assert provenance["mesh"]["vertices"] > 0 and provenance["dolfinx_version"] == "0.5.2"
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 @pytest.mark.parametrize("method, mesh_motion", [("lagged-lu", "normal"),
                                                  ("fieldsplit", "normal"), ("fieldsplit", "ale")])
@@ -280,6 +286,7 @@ def test_rotated_harmonic_decays_at_the_stokes_rate(degree):
         assert rate == pytest.approx(expected, rel=0.03)
 
 
+@pytest.mark.slow
 def test_a_run_does_not_overwrite_an_earlier_one(tmp_path):
     scene = tmp_path / "scene.toml"
     scene.write_text('[surface]\nkind = "sphere"\nh = 0.25\n[time]\ntau = 0.01\nt_end = 0.01\n'
@@ -341,6 +348,7 @@ def test_no_flow_dynamics_differ_markedly_from_the_full_model(Re):
     assert difference.max() > 0.3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mesh_motion", ["normal", "ale"])
 def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path, mesh_motion):
     scene = tmp_path / "scene.toml"
@@ -370,6 +378,7 @@ def test_restart_from_the_last_good_state_continues_the_same_run(tmp_path, mesh_
     assert wrong.returncode == 2 and "another scene: [surface] h" in wrong.stderr
 
 
+@pytest.mark.slow
 def test_a_scene_can_start_from_a_surface_file(tmp_path):
     """kind = "file": a gmsh-made surface read back (path relative to the scene), with
     mesh-fit normals, runs like a built-in one."""

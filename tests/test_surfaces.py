@@ -84,6 +84,7 @@ def test_bad_file_through_the_cli_names_file_and_problem(tmp_path, case):
     assert "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.mpi
 def test_bad_file_under_mpi_fails_on_every_rank_without_hanging(tmp_path):
     x, cells, _ = BAD_SURFACES["index_out_of_range"]
@@ -175,6 +176,7 @@ def test_perturbed_sphere_vertices_lie_on_the_exact_surface():
     assert report["normal_error_max"] < 1e-12
 
 
+@pytest.mark.slow
 def test_msh_and_meshio_files_round_trip(tmp_path):
     """A surface written by fluidsurf is read back with the same statistics."""
     for suffix in (".msh", ".vtu", ".obj"):

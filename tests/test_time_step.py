@@ -39,6 +39,7 @@ def adaptive_killing(tolerance=None, t_end=1.0):
     return scene
 
 
+@pytest.mark.slow
 def test_adaptive_run_follows_its_tolerance_and_ends_at_t_end(tmp_path):
     steps = {}
     for tolerance in (3e-2, 3e-3):

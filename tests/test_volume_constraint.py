@@ -61,6 +61,7 @@ def test_volume_error_is_the_second_order_error_of_one_explicit_move():
     assert min(ratios) > 2.8
 
 
+@pytest.mark.slow
 def test_volume_penalty_keeps_the_volume_to_its_strength():
     free = relax("free")[0].max()
     weak = relax("penalty", omega_v=1e2)[0].max()
@@ -84,6 +85,7 @@ def principal_extents(x: np.ndarray) -> np.ndarray:
     return np.sort(np.ptp(centred @ axes, axis=0))
 
 
+@pytest.mark.slow
 def test_ellipsoid_with_area_and_volume_kept_relaxes_to_a_stationary_prolate():
     """Both constraints on the ellipsoid (1, 0.8, 0.6), reduced volume 0.948: the Helfrich
     flow stops at a prolate, where the bending force is balanced by the two multipliers

@@ -271,6 +271,7 @@ def test_bad_files_are_surface_errors_naming_the_file(tmp_path):
         read_series(pvd)
 
 
+@pytest.mark.slow
 def test_fluidsurf_surface_writes_a_series_and_a_vtu_with_the_same_writer(tmp_path):
     for name in ("torus.pvd", "torus.vtu"):
         result = run_command([FLUIDSURF, "surface", "torus", "--h", "0.2", "--json", "--out",

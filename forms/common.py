@@ -81,6 +81,9 @@ class Parameters:
 class Choices:
     """Numerical readings of the scheme that change the forms (compile-time).
 
+    No defaults here: the defaults are the scene's presets (solver/scene/scene.py,
+    PRESETS), resolved before the forms are built.
+
     Attributes:
         viscous: "covariant" (P grad v P : P grad alpha P, the continuous operator) or
             "cartesian" (grad v : grad alpha, the literal component reading of
@@ -106,15 +109,15 @@ class Choices:
         quadrature_degree: explicit quadrature degree of every integral.
     """
 
-    viscous: str = "covariant"
-    bending: str = "implicit"
-    area_constraint: str = "discrete-divergence"
-    area_penalty: bool = True
-    area_correction: bool = False
-    inertia: str = "oseen"
-    flow: str = "navier-stokes"
-    mesh_motion: str = "normal"
-    quadrature_degree: int = 4
+    viscous: str
+    bending: str
+    area_constraint: str
+    area_penalty: bool
+    area_correction: bool
+    inertia: str
+    flow: str
+    mesh_motion: str
+    quadrature_degree: int
 
 
 def measure(mesh, choices: Choices):

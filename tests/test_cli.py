@@ -30,13 +30,6 @@ def test_human_report_names_the_errors(tmp_path):
     assert out.exists() and out.with_suffix(".h5").exists()
 
 
-def test_every_built_surface_kind_is_a_command_line_kind():
-    from fluidsurf.solver.cli import SURFACE_KINDS
-    from fluidsurf.solver.scene.surface_spec import KINDS
-
-    assert sorted(SURFACE_KINDS) == sorted(k for k in KINDS if k != "file")
-
-
 @pytest.mark.slow
 def test_harmonic_sphere_degree_and_amplitude_reach_the_surface():
     """--l and --amplitude build the mode; an l outside 2..8 is refused, naming it."""

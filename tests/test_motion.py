@@ -89,3 +89,22 @@ def test_recovered_gradient_converges():
     # Measured: 5.75e-2, 1.78e-2, 6.72e-3 (orders 1.69, 1.41): the lumped average of
     # triangle gradients is superconvergent in L2 only where the mesh is locally regular.
     assert np.all(orders > 1.3) and np.mean(orders) > 1.5
+
+
+@pytest.mark.parametrize("source, weighting", [("mesh-angle", "angle"), ("mesh-area", "area")])
+def test_normals_of_the_moved_mesh_follow_the_named_source(source, weighting):
+    """[numerics] normal takes the names of [surface] normals: after a step the normals
+    are the moved mesh's own, weighted as named (not the evolved ones)."""
+    from fluidsurf.solver.scene.scene import scene_from_dict
+    from fluidsurf.solver.stepping.simulation import Simulation
+
+    simulation = Simulation(scene_from_dict({
+        "surface": {"kind": "perturbed-sphere", "h": 0.3, "r0": 0.4},
+        "numerics": {"normal": source}, "time": {"tau": 0.01}}), MPI.COMM_SELF)
+    simulation.step()
+    geometry = simulation.geometry
+    assert np.allclose(simulation.normals, geometry.vertex_normals(weighting), rtol=0,
+                       atol=1e-14)
+    other = "area" if weighting == "angle" else "angle"
+    assert not np.allclose(simulation.normals, geometry.vertex_normals(other), rtol=0,
+                           atol=1e-6)

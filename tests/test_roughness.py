@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
+from conftest import FLUIDSURF, ROOT, mpirun_command, run_command
+
 from fluidsurf.solver.mesh import gradient_fit
 from fluidsurf.solver.scene.scene import scene_from_dict
 from fluidsurf.solver.stepping.checks import curvature_mismatch
@@ -152,3 +154,32 @@ def test_the_fitted_mean_curvature_is_the_height_fits_curvature():
     assert np.max(np.abs(mean[fitted] - reference[fitted])) < 1e-12
     assert np.isnan(mean[~fitted]).all()
     assert np.max(np.abs(mean[fitted] + 2.0)) < 0.1
+
+
+@pytest.mark.mpi
+@pytest.mark.slow
+def test_two_ranks_give_the_control_of_one(tmp_path):
+    """The fitted curvature and its ring average are sums over each rank's cells: the
+    volume demo at h = 0.2 with the control, 20 steps, gives the same measures on 1 and
+    2 ranks (measured 2026-12-18: within 4e-12 relative; the solves' own tolerance)."""
+    import csv
+
+    columns = ("E_N", "E_helfrich", "curvature_mismatch", "volume_multiplier")
+    runs = []
+    for ranks in (1, 2):
+        out = tmp_path / f"ranks{ranks}"
+        prefix = mpirun_command(ranks) if ranks > 1 else []
+        scene = str(ROOT / "demos" / "volume_constraint.toml")
+        result = run_command(prefix + [FLUIDSURF, "run", scene, "--out", str(out), "--quiet",
+                                       "--set", "surface.h=0.2", "--set", "time.tau=0.02",
+                                       "--set", "time.t_end=0.4", "--set", "output.every=5"],
+                             timeout=600)
+        assert result.returncode == 0, result.stderr[-2000:]
+        with open(out / "measures.csv") as file:
+            runs.append([{key: float(row[key]) for key in columns}
+                         for row in csv.DictReader(file)])
+    one, two = runs
+    assert len(one) == len(two) == 5
+    for a, b in zip(one[1:], two[1:]):
+        for key in columns:
+            assert b[key] == pytest.approx(a[key], rel=1e-9), key

@@ -65,6 +65,9 @@ def test_single_choices_override_the_preset():
     ({"solver": {"method": "magic"}},
      ["[solver] method", "direct | lagged-lu | fieldsplit | petsc"]),
     ({"model": {"surface": "frozen"}}, ["[model] surface", "evolving | fixed"]),
+    # the normals of S^m take the names of [surface] normals
+    ({"numerics": {"normal": "mesh"}},
+     ["[numerics] normal = 'mesh'", "evolved | mesh-angle | mesh-area | mesh-fit"]),
 ])
 def test_bad_values_name_key_value_and_range(data, words):
     with pytest.raises(InputError) as error:

@@ -5,6 +5,7 @@ the whole file runs in a few minutes on two cores.
 """
 
 import csv
+import dataclasses
 import json
 import math
 
@@ -21,6 +22,14 @@ from fluidsurf.solver.errors import SimulationFailure
 from fluidsurf.solver.scene.scene import scene_from_dict
 from fluidsurf.solver.stepping.run import run_scene
 from fluidsurf.solver.stepping.simulation import Simulation
+
+
+def converged_choices(**overrides) -> Choices:
+    """The forms' Choices of the default scene (the converged preset), with overrides."""
+    numerics = scene_from_dict({}).resolved_numerics()
+    keys = {field.name for field in dataclasses.fields(Choices)} - {"flow"}
+    return Choices(**{**{key: numerics[key] for key in keys}, "flow": "navier-stokes",
+                      **overrides})
 
 
 def simulate(scene_data: dict, t_end: float, every: int = 1):
@@ -56,7 +65,7 @@ def killing_dissipation(h: float, viscous: str) -> float:
     dx = ufl.Measure("dx", domain=simulation.mesh, metadata={"quadrature_degree": 4})
     v = simulation.v
     form = (viscous_form(v, v, ufl.Identity(3) - ufl.outer(simulation.normal, simulation.normal),
-                         Choices(viscous=viscous))
+                         converged_choices(viscous=viscous))
             - simulation.gauss_curvature * ufl.dot(v, v)) * dx
     return fem.assemble_scalar(fem.form(form))
 
@@ -81,7 +90,7 @@ def test_the_covariant_viscous_form_is_the_literal_one_regrouped():
     dx = ufl.Measure("dx", domain=simulation.mesh, metadata={"quadrature_degree": 4})
     values = []
     for form in (ufl.inner(covariant_gradient(v, P), covariant_gradient(alpha, P)),
-                 viscous_form(v, alpha, P, Choices(viscous="covariant"))):
+                 viscous_form(v, alpha, P, converged_choices(viscous="covariant"))):
         matrix = assemble_matrix(fem.form(form * dx))
         matrix.assemble()
         values.append(matrix.getValuesCSR()[2])
@@ -89,7 +98,7 @@ def test_the_covariant_viscous_form_is_the_literal_one_regrouped():
     assert np.abs(regrouped - literal).max() <= 1e-13 * np.abs(literal).max()
     # Not the projection-free reading: the regrouping keeps P's effect.
     cartesian = assemble_matrix(fem.form(
-        viscous_form(v, alpha, P, Choices(viscous="cartesian")) * dx))
+        viscous_form(v, alpha, P, converged_choices(viscous="cartesian")) * dx))
     cartesian.assemble()
     assert np.abs(cartesian.getValuesCSR()[2] - literal).max() > 1e-3 * np.abs(literal).max()
 

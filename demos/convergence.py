@@ -6,10 +6,15 @@ with div_S v from the 1-ring quadratic fits (div_error), e_vertex with the lumpe
 projection (div_error_vertex, EOC_h_vertex), e0 and e0_vertex the same at t = 0.
 Perturbed sphere: E_N, E_T at fixed times through the first peak and sigma_S at fixed
 times, each against a reference run (the paper's Fig. 1 quantities).
+--fixed-h H runs the time step alone: h = H on every level and tau = TAU0 / 2^k
+(--tau0, default 1e-2; --levels, default 5), the errors against the smallest tau and
+EOC_tau from them, so that a user sees whether a result has converged in tau at the h
+it uses, and, with --work-precision, what each preset and solver pays for it.
 
     .venv/bin/python demos/convergence.py [--quick] [--levels N] [--t-end T]
         [--benchmark killing|perturbed|both] [--preset converged|paper]
         [--solver fieldsplit|direct|lagged-lu] [--reference-level K] [--work-precision]
+        [--fixed-h H [--tau0 TAU0]]
         [--set SECTION.KEY=VALUE ...] [--out DIR] [--overwrite]
 
 --set overrides a scene value of every run after the level's own (h, tau, t_end, output),
@@ -72,6 +77,11 @@ def level_tau(h: float, tau: float, t_end: float) -> float:
     """tau rounded so that t_end is a whole number of steps (at least 4)."""
     steps = max(4, round(t_end / tau))
     return t_end / steps
+
+
+def level_name(h: float, tau: float, fixed_h: bool) -> str:
+    """A level's folder name: h alone on the (h, tau) path, h and tau at a fixed h."""
+    return f"h{h:g}_tau{tau:g}" if fixed_h else f"h{h:g}"
 
 
 def run_level(benchmark: str, h: float, tau: float, t_end: float, preset: str, solver: str,
@@ -145,6 +155,8 @@ def table(benchmark: str, runs: list[dict], reference: dict | None) -> list[dict
     if benchmark == "killing":
         eocs.append(("EOC_h_vertex", "h", "e_vertex"))
     for name, size, key in eocs:
+        if len({r[size] for r in valid}) < len(valid):
+            continue  # that size is held fixed (--fixed-h): no order in it
         eoc = orders([r[size] for r in valid], [r[key] for r in valid])
         for row, value in zip(valid[1:], eoc):
             row[name] = value
@@ -179,12 +191,30 @@ def main():
     parser.add_argument("--solver", default="fieldsplit", choices=SOLVERS)
     parser.add_argument("--reference-level", type=int, default=None)
     parser.add_argument("--work-precision", action="store_true")
+    parser.add_argument("--fixed-h", type=float, default=None,
+                        help="hold h at this value and halve tau from --tau0 on each level")
+    parser.add_argument("--tau0", type=float, default=1e-2,
+                        help="with --fixed-h, the largest tau (default 1e-2)")
     args = parser.parse_args()
+    fixed_h = args.fixed_h is not None
+    if fixed_h:
+        if not 0.01 <= args.fixed_h <= 0.5:
+            parser.error(f"--fixed-h {args.fixed_h:g}: between 0.01 and 0.5")
+        if not 0 < args.tau0 <= 0.1:
+            parser.error(f"--tau0 {args.tau0:g}: between 0 (excluded) and 0.1")
+        if args.reference_level is not None:
+            parser.error("--reference-level: not with --fixed-h (the reference is the "
+                         "smallest tau at the same h)")
+        if args.levels is not None and not 2 <= args.levels <= 8:
+            parser.error(f"--levels {args.levels}: between 2 and 8 with --fixed-h")
     all_levels = QUICK_LEVELS if args.quick else LEVELS
-    if args.levels is not None and not 1 <= args.levels <= len(all_levels):
+    if fixed_h:
+        levels = [(args.fixed_h, args.tau0 / 2**k) for k in range(args.levels or 5)]
+    elif args.levels is not None and not 1 <= args.levels <= len(all_levels):
         parser.error(f"--levels {args.levels}: between 1 and {len(all_levels)}"
                      + (" with --quick" if args.quick else ""))
-    levels = all_levels[: args.levels or (len(QUICK_LEVELS) if args.quick else 4)]
+    else:
+        levels = all_levels[: args.levels or (len(QUICK_LEVELS) if args.quick else 4)]
     if args.reference_level is not None:
         if not len(levels) < args.reference_level <= len(all_levels):
             parser.error(f"--reference-level {args.reference_level}: must be finer than the "
@@ -195,8 +225,8 @@ def main():
     combos = [(args.preset, args.solver)]
     if args.work_precision:
         combos += [(p, s) for p in PRESETS for s in SOLVERS if (p, s) != combos[0]]
-    folders = [out / benchmark / f"h{h:g}_{preset}_{solver}" for benchmark in benchmarks
-               for h, _ in levels for preset, solver in combos]
+    folders = [out / benchmark / f"{level_name(h, tau, fixed_h)}_{preset}_{solver}"
+               for benchmark in benchmarks for h, tau in levels for preset, solver in combos]
     if args.reference_level is not None and "perturbed" in benchmarks:
         folders.append(out / "perturbed" / f"h{reference_level[0]:g}_reference")
     check_run_folders(args, folders, "convergence", MPI.COMM_WORLD)
@@ -207,9 +237,9 @@ def main():
         for h, tau in levels:
             tau = level_tau(h, tau, t_end)
             for preset, solver in combos:
+                folder = f"{level_name(h, tau, fixed_h)}_{preset}_{solver}"
                 run = run_level(benchmark, h, tau, t_end, preset, solver,
-                                out / benchmark / f"h{h:g}_{preset}_{solver}", args.overwrite,
-                                args.overrides)
+                                out / benchmark / folder, args.overwrite, args.overrides)
                 runs[(preset, solver)].append(run)
                 if MPI.COMM_WORLD.rank == 0:
                     print(f"{benchmark}: h = {h:g}, tau = {tau:.4g}, {preset}/{solver}: "
@@ -231,28 +261,33 @@ def main():
         summary[benchmark] = rows
         if MPI.COMM_WORLD.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
+            against = (f"tau = {reference['tau']:.3g}" if fixed_h else f"h = {reference['h']:g}")
             write_table(rows, out / f"convergence_{benchmark}",
                         f"{benchmark}, preset {args.preset}, t_end = {t_end:g}"
-                        + (f", errors against h = {reference['h']:g}" if reference else ""))
+                        + (f", h = {args.fixed_h:g} fixed" if fixed_h else "")
+                        + (f", errors against {against}" if reference else ""))
             if args.work_precision:
                 _work_precision_plot(benchmark, runs, combos, out,
-                                     reference or runs[combos[0]][-1], t_end, args.dpi)
+                                     reference or runs[combos[0]][-1], t_end, args.dpi,
+                                     fixed_h)
     return summary
 
 
 def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.Path,
-                         reference: dict, t_end: float, dpi: int = 110) -> None:
+                         reference: dict, t_end: float, dpi: int = 110,
+                         fixed_h: bool = False) -> None:
     """Error against wall time, one line per (preset, solver): the Killing benchmark's e;
     the perturbed sphere's E_N(t) and E_T(t) (one panel each) and sigma_S against the
     reference run. CSV: one row per run, `error` being e or E_N's."""
     keys = ["e"] if benchmark == "killing" else ["E_N", "E_T"]
+    level_key = "tau" if fixed_h else "h"  # what changes from level to level
     points, lines = {}, []
     for preset, solver in combos:
         points[(preset, solver)] = []
         for run in runs[(preset, solver)]:
             if benchmark == "killing":
                 errors = {"e": float(run["data"]["div_error"][-1])}
-            elif run["h"] == reference["h"]:
+            elif run[level_key] == reference[level_key]:
                 # At the reference's own level the difference is only the preset's or
                 # the solver's (lagged-lu, fieldsplit: to their rtol), not a discretisation error.
                 continue
@@ -266,11 +301,17 @@ def _work_precision_plot(benchmark: str, runs: dict, combos: list, out: pathlib.
     scene = load_scene(str(SCENES[benchmark]))
     parameters = [part for part in scene_parameters(scene.as_dict())
                   if part.split(" ")[0] in ("Re", "Be")]
-    sizes = ", ".join(f"{run['h']:g}" for run in runs[combos[0]])
+    if fixed_h:
+        sizes = ", ".join(f"{run['tau']:.3g}" for run in runs[combos[0]])
+        path = f"h = {reference['h']:g} fixed, tau = {sizes}"
+    else:
+        sizes = ", ".join(f"{run['h']:g}" for run in runs[combos[0]])
+        path = f"h = {sizes} (h^2/tau fixed)"
     title = (f"work-precision, {benchmark} -- {scene_name(scene)}: " + ", ".join(parameters)
-             + f", h = {sizes} (h^2/tau fixed), t_end = {t_end:g}")
+             + f", {path}, t_end = {t_end:g}")
+    against = f"tau = {reference['tau']:.3g}" if fixed_h else f"h = {reference['h']:g}"
     ylabels = {"e": r"$e = \Vert\mathrm{div}_S\, v - V H\Vert_{L^2}$ at t_end"}
-    ylabels.update({key: f"max error of {key}(t) / its peak, against h = {reference['h']:g}"
+    ylabels.update({key: f"max error of {key}(t) / its peak, against {against}"
                     for key in ("E_N", "E_T")})
     figure = work_precision_figure(points, keys, ylabels, title)
     save(figure, out / f"work_precision_{benchmark}.png", dpi)

@@ -92,6 +92,32 @@ def test_demo_quick_under_mpi(tmp_path):
 
 
 @pytest.mark.slow
+def test_convergence_at_a_fixed_h_halves_tau_and_reports_its_order(tmp_path):
+    """demos/convergence.py --fixed-h: the perturbed sphere at h = 0.2 with tau = 1e-2,
+    5e-3, 2.5e-3 to t = 0.2; the errors against the smallest tau fall (measured
+    2026-12-18: E_N 0.0676 -> 0.0264, EOC_tau 1.36), and no order in h is claimed."""
+    import csv
+
+    result = run_command([sys.executable, str(ROOT / "demos" / "convergence.py"),
+                          "--benchmark", "perturbed", "--fixed-h", "0.2", "--levels", "3",
+                          "--t-end", "0.2", "--out", str(tmp_path)], timeout=900)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    with open(tmp_path / "convergence_perturbed.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert [float(row["h"]) for row in rows] == [0.2] * 3
+    taus = [float(row["tau"]) for row in rows]
+    assert taus == pytest.approx([1e-2, 5e-3, 2.5e-3])
+    assert "EOC_h" not in rows[0]
+    errors = [float(row["err_E_N"]) for row in rows[:2]]
+    assert errors[0] > errors[1] > 0
+    assert math.isfinite(float(rows[1]["EOC_tau"]))
+    refused = run_command([sys.executable, str(ROOT / "demos" / "convergence.py"),
+                           "--fixed-h", "5", "--out", str(tmp_path / "no")], timeout=120)
+    assert refused.returncode != 0 and "--fixed-h 5: between 0.01 and 0.5" in refused.stderr
+    assert not (tmp_path / "no").exists()
+
+
+@pytest.mark.slow
 def test_quick_convergence_study_has_second_order_in_h(tmp_path):
     """demos/convergence.py --quick: e on the Killing benchmark, h^2/tau fixed, three
     levels; the paper reports nearly second order in h. Also exercises the

@@ -164,5 +164,5 @@ def test_the_demo_scenes_of_the_hard_cases_are_valid():
     for name in ("torus_evolving.toml", "large_deformation.toml", "oblate_vesicle.toml",
                  "fused_spheres.toml"):
         numerics = load_scene(str(ROOT / "demos" / name)).resolved_numerics()
-        assert numerics["mesh_motion"] == "ale" and numerics["normal"] == "mesh-fit", name
-        assert numerics["preset"] == "converged"
+        assert numerics.mesh_motion == "ale" and numerics.normal == "mesh-fit", name
+        assert numerics.preset == "converged"

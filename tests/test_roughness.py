@@ -94,7 +94,7 @@ def test_the_control_adds_the_grid_scale_curvature_of_a_rough_push():
     for preset in ("converged", "paper"):
         default = Simulation(scene_from_dict({"surface": {"kind": "sphere", "h": 0.2},
                                               "numerics": {"preset": preset}}), MPI.COMM_SELF)
-        assert not default.numerics["roughness_control"]
+        assert not default.numerics.roughness_control
         assert "roughness control" not in default.active_terms()
         assert np.array_equal(default.mean_curvature.x.array[:n],
                               default.recovered_mean_curvature)

@@ -8,8 +8,9 @@ import typing
 import pytest
 
 from fluidsurf.solver.errors import InputError
-from fluidsurf.solver.scene.scene import (PRESETS, SECTIONS, Output, Time, frame_counts, load_scene,
-                                          scene_from_dict, step_count)
+from fluidsurf.solver.scene.scene import (PRESETS, SECTIONS, Numerics, Output, ResolvedNumerics,
+                                          Time, frame_counts, load_scene, scene_from_dict,
+                                          step_count)
 
 DEMOS = pathlib.Path(__file__).resolve().parent.parent / "demos"
 
@@ -41,14 +42,29 @@ def test_the_documented_scene_shape_loads(tmp_path):
     scene = load_scene(str(path))
     assert scene.surface.kind == "perturbed-sphere" and scene.surface.h == 4.68e-2
     assert scene.time.tau == 4.9e-3 and scene.output.every == 10
-    assert scene.resolved_numerics() == {**PRESETS["converged"], "preset": "converged"}
+    assert scene.resolved_numerics().as_dict() == {**PRESETS["converged"], "preset": "converged"}
 
 
 def test_single_choices_override_the_preset():
     scene = scene_from_dict({"numerics": {"preset": "paper", "D": 0.0, "bending": "implicit"}})
     resolved = scene.resolved_numerics()
-    assert resolved["D"] == 0.0 and resolved["bending"] == "implicit"
-    assert resolved["viscous"] == PRESETS["paper"]["viscous"]
+    assert resolved.D == 0.0 and resolved.bending == "implicit"
+    assert resolved.viscous == PRESETS["paper"]["viscous"]
+
+
+def test_the_resolved_numerics_are_one_typed_field_per_choice():
+    """ResolvedNumerics has the keys of Numerics and no defaults (PRESETS is the one
+    table of them); as_dict keeps the presets' order, preset last."""
+    fields = dataclasses.fields(ResolvedNumerics)
+    assert ({field.name for field in fields}
+            == {field.name for field in dataclasses.fields(Numerics)})
+    assert all(field.default is dataclasses.MISSING for field in fields)
+    for name, values in PRESETS.items():
+        resolved = scene_from_dict({"numerics": {"preset": name}}).resolved_numerics()
+        assert resolved == ResolvedNumerics(**values, preset=name)
+        assert list(resolved.as_dict()) == [*values, "preset"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        resolved.D = 1.0
 
 
 @pytest.mark.parametrize("data, words", [
@@ -105,11 +121,13 @@ def test_bending_follows_the_surface_unless_set():
     assert scene_from_dict({}).model.bending is True
     fixed = scene_from_dict({"model": {"surface": "fixed"}})
     assert fixed.model.bending is False
-    assert "bending" not in fixed.resolved_numerics()
-    assert not fixed.resolved_numerics()["area_penalty"]
-    assert not fixed.resolved_numerics()["area_correction"]
+    assert fixed.resolved_numerics().bending is None
+    assert "bending" not in fixed.resolved_numerics().as_dict()
+    assert not fixed.resolved_numerics().area_penalty
+    assert not fixed.resolved_numerics().area_correction
     no_bending = scene_from_dict({"model": {"bending": False}, "numerics": {"preset": "paper"}})
-    assert no_bending.model.bending is False and "bending" not in no_bending.resolved_numerics()
+    assert no_bending.model.bending is False and no_bending.resolved_numerics().bending is None
+    assert "bending" not in no_bending.resolved_numerics().as_dict()
     assert scene_from_dict({"model": {"H0": -1.5}}).model.H0 == -1.5
 
 

@@ -28,7 +28,7 @@ def converged_choices(**overrides) -> Choices:
     """The forms' Choices of the default scene (the converged preset), with overrides."""
     numerics = scene_from_dict({}).resolved_numerics()
     keys = {field.name for field in dataclasses.fields(Choices)} - {"flow"}
-    return Choices(**{**{key: numerics[key] for key in keys}, "flow": "navier-stokes",
+    return Choices(**{**{key: getattr(numerics, key) for key in keys}, "flow": "navier-stokes",
                       **overrides})
 
 

@@ -225,7 +225,7 @@ class RunOutput:
                      "min_quality": report.min_quality,
                      "euler_characteristic": report.euler_characteristic,
                      "normal_source": simulation.surface.normal_source},
-            "numerics": simulation.numerics,
+            "numerics": simulation.numerics.as_dict(),
             "active_fields": simulation.fields,
             "active_terms": simulation.active_terms(),
             "unknowns": int(simulation.A.getSize()[0]),

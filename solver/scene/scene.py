@@ -196,6 +196,36 @@ PRESETS = {
 
 
 @dataclasses.dataclass(frozen=True)
+class ResolvedNumerics:
+    """Every [numerics] choice of a scene, resolved (`Scene.resolved_numerics`): the
+    values of PRESETS[preset] with the scene's own choices on top. No defaults here:
+    PRESETS is the one table of them. The fields are those of Numerics, in the order
+    of the presets' entries, preset last (the order of `as_dict`).
+    """
+
+    D: float
+    bending: str | None         # None where the model has no bending (Model.has_bending)
+    viscous: str
+    area_constraint: str
+    area_penalty: bool
+    area_correction: bool
+    normal: str
+    inertia: str
+    mesh_motion: str
+    mesh_relaxation_rate: float
+    rigid_mode_projection: bool
+    roughness_control: bool
+    quadrature_degree: int
+    preset: str
+
+    def as_dict(self) -> dict:
+        """The choices by key, as scene.toml, provenance.json and state.npz hold them:
+        without the "bending" entry where there is no bending."""
+        return {key: value for key, value in dataclasses.asdict(self).items()
+                if not (key == "bending" and value is None)}
+
+
+@dataclasses.dataclass(frozen=True)
 class Time:
     """Time stepping: uniform tau, or adaptive from tau (solver/stepping/time_step.py).
 
@@ -351,7 +381,7 @@ class Scene:
     checks: Checks = Checks()
     source: str = "<scene>"
 
-    def resolved_numerics(self) -> dict:
+    def resolved_numerics(self) -> ResolvedNumerics:
         """The preset with the explicitly set choices applied on top.
 
         With flow = "none" there is no pressure to carry the area constraint, so the
@@ -364,24 +394,23 @@ class Scene:
         bending there is no bending discretisation to choose: the "bending" entry is left
         out.
         """
-        choices = dict(PRESETS[self.numerics.preset])
+        implied = {}
         if self.model.flow == "none":
-            choices["area_penalty"] = True
+            implied["area_penalty"] = True
         if self.model.surface == "fixed":
-            choices["area_penalty"] = choices["area_correction"] = False
-            choices["mesh_motion"] = "normal"  # nothing deforms the mesh to redistribute
-        for key, value in dataclasses.asdict(self.numerics).items():
-            if key != "preset" and value is not None:
-                choices[key] = value
-        if not self.model.has_bending:
-            del choices["bending"]
-        choices["preset"] = self.numerics.preset
-        return choices
+            implied["area_penalty"] = implied["area_correction"] = False
+            implied["mesh_motion"] = "normal"  # nothing deforms the mesh to redistribute
+        explicit = {key: value for key, value in dataclasses.asdict(self.numerics).items()
+                    if key != "preset" and value is not None}
+        absent = {} if self.model.has_bending else {"bending": None}
+        preset = self.numerics.preset
+        return dataclasses.replace(ResolvedNumerics(**PRESETS[preset], preset=preset),
+                                   **{**implied, **explicit, **absent})
 
     def as_dict(self) -> dict:
         """The scene with every default filled in and the numerics resolved."""
         data = {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
-        data["numerics"] = self.resolved_numerics()
+        data["numerics"] = self.resolved_numerics().as_dict()
         data["surface"] = {k: v for k, v in data["surface"].items() if v is not None}
         if self.model.surface == "fixed":
             del data["model"]["omega_a"]  # no area penalty on a fixed surface

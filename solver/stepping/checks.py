@@ -73,7 +73,7 @@ class SurfaceChecker:
         scene = simulation.scene
         self.evolving = scene.model.surface == "evolving"
         self.area_held = self.evolving and (
-            "p" in simulation.fields or bool(simulation.numerics["area_penalty"]))
+            "p" in simulation.fields or bool(simulation.numerics.area_penalty))
         self.volume_held = scene.model.volume != "free"
         self.warned: set[str] = set()
         self.warnings: list[str] = []

@@ -156,7 +156,7 @@ def _run(scene, out_dir, comm, progress, command, on_output, overwrite, state, s
                     if adaptive else f"{step_count(timing)} steps of tau = {tau:g}")
         print(f"fluidsurf: {scene.source}: {simulation.A.getSize()[0]} unknowns "
               f"({', '.join(simulation.fields)}), {stepping}, "
-              f"preset {simulation.numerics['preset']}, {comm.size} rank(s)", flush=True)
+              f"preset {simulation.numerics.preset}, {comm.size} rank(s)", flush=True)
         if tau > t_end:
             print(f"fluidsurf: tau = {tau:g} is larger than t_end = {t_end:g}: one step of "
                   f"{t_end:g}", flush=True)

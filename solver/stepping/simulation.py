@@ -40,7 +40,7 @@ from fluidsurf.solver.errors import SimulationFailure, SolverFailure
 from fluidsurf.solver.linear.linear_solver import MonolithicSolver, VertexInterleaving
 from fluidsurf.solver.mesh.mesh_motion import TangentialMeshMotion
 from fluidsurf.solver.mesh.surfaces import Surface, create_surface
-from fluidsurf.solver.scene.scene import Scene
+from fluidsurf.solver.scene.scene import ResolvedNumerics, Scene
 from fluidsurf.solver.stepping.time_step import StepSizeController
 
 
@@ -123,8 +123,8 @@ class Simulation:
         self.scene = scene
         self.comm = comm
         self.cell_assembly = cell_assembly
-        self.numerics = scene.resolved_numerics()
-        self.rigid_mode_projection = bool(self.numerics["rigid_mode_projection"])
+        self.numerics: ResolvedNumerics = scene.resolved_numerics()
+        self.rigid_mode_projection = bool(self.numerics.rigid_mode_projection)
         self.surface = surface or create_surface(scene.surface, comm)
         self.geometry = self.surface.vertex_geometry
         mesh = self.mesh = self.surface.mesh
@@ -152,11 +152,11 @@ class Simulation:
         self.H_star = function(S, "H_star")
         self.V_old = function(S, "V_old")
         self.v_old = function(W, "v_old")
-        self.ale = self.numerics["mesh_motion"] == "ale"
+        self.ale = self.numerics.mesh_motion == "ale"
         # w: the vertices' tangential velocity of the last move (ALE), in the forms on S^m.
         self.mesh_velocity = function(W, "w") if self.ale else None
         self.tangential_motion = (TangentialMeshMotion(
-            self.geometry, self.numerics["mesh_relaxation_rate"]) if self.ale else None)
+            self.geometry, self.numerics.mesh_relaxation_rate) if self.ale else None)
         # A callable (x, t, tau) -> the positions after the step's tangential slide, in
         # place of solver/mesh/mesh_motion.py's. It slides the mesh under either mesh_motion
         # (the ALE terms are there only with "ale"): tests of those terms use it.
@@ -167,18 +167,18 @@ class Simulation:
         self.parameters = common.Parameters(
             Re=constant(model.Re), Be=constant(model.Be), H0=constant(model.H0),
             tau=constant(scene.time.tau),
-            D=constant(self.numerics["D"]), omega_t=constant(model.omega_t),
+            D=constant(self.numerics.D), omega_t=constant(model.omega_t),
             omega_a=constant(model.omega_a), A0=constant(1.0), A=constant(1.0),
             omega_v=constant(model.omega_v), volume0=constant(1.0), volume=constant(1.0))
         self.sphere_curvature = constant(-2.0)
         self.choices = common.Choices(
-            viscous=self.numerics["viscous"],
-            bending=self.numerics["bending"] if model.has_bending else "none",
-            area_constraint=self.numerics["area_constraint"],
-            area_penalty=self.numerics["area_penalty"],
-            area_correction=self.numerics["area_correction"], inertia=self.numerics["inertia"],
-            flow=scene.model.flow, mesh_motion=self.numerics["mesh_motion"],
-            quadrature_degree=self.numerics["quadrature_degree"])
+            viscous=self.numerics.viscous,
+            bending="none" if self.numerics.bending is None else self.numerics.bending,
+            area_constraint=self.numerics.area_constraint,
+            area_penalty=self.numerics.area_penalty,
+            area_correction=self.numerics.area_correction, inertia=self.numerics.inertia,
+            flow=scene.model.flow, mesh_motion=self.numerics.mesh_motion,
+            quadrature_degree=self.numerics.quadrature_degree)
 
         # State at t = 0.
         self.normals = self.surface.normals.copy()
@@ -341,7 +341,7 @@ class Simulation:
                 terms.append("area penalty")
             if choices.area_correction and "p" in fields:
                 terms.append("area correction")
-            if self.numerics["D"] > 0:
+            if self.numerics.D > 0:
                 terms.append("artificial diffusion")
             if self.scene.model.volume != "free":
                 terms.append(f"volume {self.scene.model.volume}")
@@ -349,7 +349,7 @@ class Simulation:
             terms.append("ALE")
         if self.energy_force is not None:
             terms.append("rigid-mode projection")
-        if self.numerics["roughness_control"] and "V" in fields:
+        if self.numerics.roughness_control and "V" in fields:
             terms.append("roughness control")
         return terms
 
@@ -571,7 +571,7 @@ class Simulation:
         self.shape_operator.x.array[: 9 * n] = curvature.shape_operator.ravel()
         self.recovered_mean_curvature = curvature.mean
         self.mean_curvature.x.array[:n] = curvature.mean
-        if self.numerics["roughness_control"]:
+        if self.numerics.roughness_control:
             self.mean_curvature.x.array[:n] += self.geometry.grid_scale_curvature(
                 self.normals, curvature.mean)
         self.gauss_curvature.x.array[:n] = curvature.gauss
@@ -592,7 +592,7 @@ class Simulation:
         velocity = self.V_old.x.array[:n]
         slides = self.ale or self.prescribed_mesh_motion is not None
         mesh_velocity = self._tangential_mesh_velocity(tau) if slides else None
-        if self.numerics["normal"] == "evolved":
+        if self.numerics.normal == "evolved":
             np.copyto(self._previous_normals, self.normals)
             # grad_S V^(m-1) (and B^(m-1) w) live on S^(m-1): update nu before the move.
             self.geometry.update_normals_inplace(
@@ -604,8 +604,8 @@ class Simulation:
             self.geometry.move_vertices(velocity, self.normals, tau, mesh_velocity)
         if self.ale:
             self.mesh_velocity.x.array[: 3 * n] = mesh_velocity.ravel()
-        if self.numerics["normal"] != "evolved":
-            self.normals[:] = self.geometry.mesh_normals(self.numerics["normal"])
+        if self.numerics.normal != "evolved":
+            self.normals[:] = self.geometry.mesh_normals(self.numerics.normal)
         self._update_geometry_coefficients()
 
     def _solve(self):

@@ -261,7 +261,8 @@ def main():
         summary[benchmark] = rows
         if MPI.COMM_WORLD.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
-            against = (f"tau = {reference['tau']:.3g}" if fixed_h else f"h = {reference['h']:g}")
+            against = None if reference is None else (
+                f"tau = {reference['tau']:.3g}" if fixed_h else f"h = {reference['h']:g}")
             write_table(rows, out / f"convergence_{benchmark}",
                         f"{benchmark}, preset {args.preset}, t_end = {t_end:g}"
                         + (f", h = {args.fixed_h:g} fixed" if fixed_h else "")

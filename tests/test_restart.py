@@ -96,6 +96,22 @@ def test_the_first_row_of_a_restart_is_the_last_of_the_run_it_continues(tmp_path
     assert rows(tmp_path / "second")[0] == rows(first)[-1]
 
 
+def test_a_uniform_restart_steps_with_its_own_tau_and_lands_on_t_end(tmp_path):
+    """A state written with tau = 0.02, continued with tau = 0.01 to t_end = 0.05: the
+    continuation takes one step of 0.01 and ends on t_end (it stepped with the state's
+    0.02 and ended at t = 0.06 before)."""
+    first = tmp_path / "first"
+    run_scene(scene_from_dict({**scene_data("fieldsplit"), "time": {"tau": 0.02, "t_end": 0.04}}),
+              str(first), progress=False)
+    second = tmp_path / "second"
+    run_scene(scene_from_dict({**scene_data("fieldsplit"), "time": {"tau": 0.01, "t_end": 0.05}}),
+              str(second), progress=False, restart=str(first / "state.npz"))
+    last = rows(second)[-1]
+    assert float(last["t"]) == pytest.approx(0.05, abs=1e-12)
+    assert int(last["step"]) == 3
+    assert float(last["tau"]) == pytest.approx(0.01)
+
+
 @pytest.fixture(scope="module")
 def written_state(tmp_path_factory):
     folder = tmp_path_factory.mktemp("state")

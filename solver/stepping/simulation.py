@@ -274,7 +274,10 @@ class Simulation:
         self.V_old.x.array[:] = self.V.x.array
         self.v_old.x.array[:] = self.v.x.array
         self.t, self.step_index = state.t, state.step
-        self.tau = float(state["tau"])
+        # Adaptive stepping continues from the step size it had reached; a uniform run
+        # steps with its scene's tau, which a restart may change (the run's count and its
+        # landing on t_end are the scene's).
+        self.tau = float(state["tau"]) if self.controller is not None else self.scene.time.tau
         self.parameters.A0.value = float(state["A0"])
         self.parameters.volume0.value = float(state["volume0"])
         self.volume_multiplier = float(state["volume_multiplier"])

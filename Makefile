@@ -4,8 +4,8 @@
 #   make test    the same, then lint, the docs' links, the C++ (ctest) and Python (pytest) suites
 #   make test-fast  the same, but pytest -m "not slow": the tests marked slow (more than about
 #                2 s each: runs, demos, mpirun, convergence studies) are left out
-#   make lint    flake8 on the Python sources (settings in .flake8), clang-format --dry-run on
-#                geometry_cpp's C++ (settings in .clang-format)
+#   make lint    flake8 and isort --check-only on the Python sources (settings in .flake8,
+#                .isort.cfg), clang-format --dry-run on geometry_cpp's C++ (.clang-format)
 #   make docs    the Markdown checker (tests/test_docs.py): the links, paths and tables of
 #                README.md and docs/*.md resolve inside the repository
 #
@@ -26,7 +26,7 @@ APT_PACKAGES := python3-dolfinx python3-gmsh python3-meshio python3-h5py \
 	python3-matplotlib python3-scipy python3-pytest python3-venv python3-pip \
 	python3-setuptools python3-wheel python3-pybind11 pybind11-dev libeigen3-dev \
 	libgtest-dev libcgal-dev cmake g++ make openmpi-bin git libopenblas0-pthread libmetis5 \
-	python3-vtk9 python3-flake8 clang-format
+	python3-vtk9 python3-flake8 python3-isort clang-format
 
 CPP_SOURCES := CMakeLists.txt $(shell find geometry_cpp -type f 2>/dev/null)
 # What clang-format formats and `make lint` checks.
@@ -49,6 +49,7 @@ test-fast: install lint docs cpp-test
 
 lint: deps
 	$(PYTHON_SYSTEM) -m flake8
+	$(PYTHON_SYSTEM) -m isort --check-only --diff .
 	clang-format --dry-run --Werror $(CPP_FORMATTED)
 
 # Needs only the system pytest: the checker reads Markdown, it imports nothing of fluidsurf.

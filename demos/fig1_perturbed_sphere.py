@@ -27,11 +27,11 @@ import sys
 import numpy as np
 from mpi4py import MPI
 
+from fluidsurf.solver.errors import SimulationFailure
 from fluidsurf.solver.mesh.surface_report import gather_vertex_data
 from fluidsurf.solver.output.figures import (check_run_folders, demo_parser, demo_scene, demo_title,
                                              fig1_figure, run_measures, save)
 from fluidsurf.solver.stepping.run import run_scene
-from fluidsurf.solver.errors import SimulationFailure
 
 HERE = pathlib.Path(__file__).resolve().parent
 #: The times of the snapshots (the first output step at or after each, up to t_end).

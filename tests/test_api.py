@@ -12,9 +12,8 @@ import tomllib
 import numpy as np
 import pytest
 
-from conftest import FLUIDSURF, ROOT, run_command
-
 import fluidsurf
+from conftest import FLUIDSURF, ROOT, run_command
 
 SMALL = ["--set", "surface.h=0.25", "--set", "time.tau=0.01", "--set", "time.t_end=0.06",
          "--set", "output.every=2"]

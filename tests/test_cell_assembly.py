@@ -20,8 +20,7 @@ from petsc4py import PETSc
 from conftest import ROOT, mpirun_command, run_command
 from fluidsurf import assembly
 from fluidsurf.solver.assembly.cell_assembly import (FastAssemblyUnsupported,
-                                                     InterleavedCellAssembler,
-                                                     check_ffcx_version)
+                                                     InterleavedCellAssembler, check_ffcx_version)
 from fluidsurf.solver.scene.scene import load_scene
 from fluidsurf.solver.stepping import simulation as simulation_module
 from fluidsurf.solver.stepping.simulation import Simulation

@@ -4,6 +4,7 @@ import json
 import math
 
 import pytest
+
 from conftest import FLUIDSURF, run_command
 from fluidsurf.solver.mesh.surface_report import ERROR_KEYS, REPORT_KEYS
 

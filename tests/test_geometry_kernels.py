@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fluidsurf import _geometry
-from fluidsurf import geometry
+from fluidsurf import _geometry, geometry
 
 RTOL = 1e-12
 

@@ -15,7 +15,6 @@ import pytest
 from mpi4py import MPI
 
 from conftest import FLUIDSURF, ROOT, mpirun_command, run_command
-
 from fluidsurf.solver.mesh import gradient_fit
 from fluidsurf.solver.scene.scene import scene_from_dict
 from fluidsurf.solver.stepping.checks import curvature_mismatch

@@ -11,7 +11,7 @@ from mpi4py import MPI
 from conftest import FLUIDSURF, cached_surface, mpirun_command, run_command
 from fluidsurf import geometry
 from fluidsurf.solver.errors import InputError, SurfaceError
-from fluidsurf.solver.mesh.surface_report import REPORT_KEYS, ERROR_KEYS, surface_report
+from fluidsurf.solver.mesh.surface_report import ERROR_KEYS, REPORT_KEYS, surface_report
 from fluidsurf.solver.mesh.surfaces import (RawSurface, build_raw_surface, create_surface,
                                             read_surface_file, validate_surface)
 from fluidsurf.solver.scene.surface_spec import SurfaceSpec

@@ -24,8 +24,8 @@ import numpy as np
 
 from fluidsurf.solver.logs import quiet_logging
 from fluidsurf.solver.output.plots import (TIME_LABEL, as_columns, column_label, draw_lines,
-                                           new_figure, scene_parameters, scene_title,
-                                           set_title, threshold_line)
+                                           new_figure, scene_parameters, scene_title, set_title,
+                                           threshold_line)
 from fluidsurf.solver.scene.scene import Scene, load_scene
 
 #: The --quick size every figure demo uses (CI): coarse mesh, large step, short time.

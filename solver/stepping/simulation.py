@@ -21,8 +21,8 @@ import time
 import numpy as np
 import ufl
 from dolfinx import fem, la
-from dolfinx.cpp.la.petsc import get_local_vectors, scatter_local_vectors
 from dolfinx.cpp.fem.petsc import create_vector_block
+from dolfinx.cpp.la.petsc import get_local_vectors, scatter_local_vectors
 from dolfinx.fem.petsc import assemble_matrix_block, create_matrix_block
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -42,7 +42,6 @@ from fluidsurf.solver.mesh.mesh_motion import TangentialMeshMotion
 from fluidsurf.solver.mesh.surfaces import Surface, create_surface
 from fluidsurf.solver.scene.scene import ResolvedNumerics, Scene
 from fluidsurf.solver.stepping.time_step import StepSizeController
-
 
 #: C compiler flags for FFCx's kernels (dolfinx's default: -O2): vectorised kernels, and
 #: sums reassociated (-fassociative-math and the flags it needs) so that the compiler

@@ -330,12 +330,12 @@ def test_the_checker_finds_what_is_broken(tmp_path):
         "Code is not a link: `[x](nowhere.md)`, and\n\n"
         "    [y](nowhere_either.md)\n\n"
         "Text paths: forms/row.py exists, forms/gone.py does not, demos/NAME.toml is a\n"
-        "pattern, and ../shared/notes.md leaves the repository.\n\n"
+        "pattern, and ../elsewhere/notes.md leaves the repository.\n\n"
         "| term | line in `forms/row.py` |\n|---|---|\n"
         "| time derivative | `V / tau * alpha` |\n| missing | `V * tau` |\n\n"
         "| a | b |\n|---|---|\n| \\|L\\| | fine |\n| |L| | split |\n")
     found = {(p.line, p.target) for p in all_problems(tmp_path)}
     assert found == {(5, "docs/missing.md"), (5, "docs/other.md#no-such-heading"),
                      (6, "../outside.md"), (6, "/work/main/README.md"),
-                     (11, "forms/gone.py"), (12, "../shared"), (17, "V * tau"),
+                     (11, "forms/gone.py"), (12, "../elsewhere"), (17, "V * tau"),
                      (22, "| |L| | split |")}, found

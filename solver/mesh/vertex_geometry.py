@@ -86,8 +86,8 @@ class VertexGeometry:
         self._sum_scalar = la.vector(self.index_map, bs=1)
         self._sum_vector = la.vector(self.index_map, bs=3)
         self._sum_tensor = la.vector(self.index_map, bs=9)
-        self._sum_moments = None  # allocated on first use of fitted_normals
         self._edge_pairs = None  # the owned cells' directed edges, for fitted gradients
+        # allocated on first use: the quadric fits' moments, the fitted gradients' sums
         self._sum_fit_moments = self._sum_fit = self._sum_continued = None
         self.mass = np.empty(self.n_local)
         self.refresh()
@@ -238,28 +238,22 @@ class VertexGeometry:
 
     def ring_average(self, values: np.ndarray) -> np.ndarray:
         """The area-weighted average over each vertex's triangles of the triangle means of
-        a vertex field, (n_local,) or (n_local, 3) per component: a low-pass that keeps
-        smooth fields to about O(h^2) (L2 orders 1.8 and 1.7 on gmsh spheres,
-        tests/test_roughness.py) and removes the grid-scale part."""
+        a vertex field, (n_local,): a low-pass that keeps smooth fields to about O(h^2)
+        (L2 orders 1.8 and 1.7 on gmsh spheres, tests/test_roughness.py) and removes the
+        grid-scale part."""
         values = np.asarray(values, dtype=np.float64)
-        columns = values.reshape(len(values), -1)
         x, cells = self.x, self.owned_cells
 
         def accumulate(out):
-            out = out.reshape(len(out), -1)
             corners = [x[cells[:, k]] for k in range(3)]
             area = 0.5 * np.linalg.norm(np.cross(corners[1] - corners[0],
                                                  corners[2] - corners[0]), axis=1)
-            weighted_mean = columns[cells].mean(axis=1) * (area / 3.0)[:, None]
-            flat = cells.ravel()
-            for column in range(columns.shape[1]):
-                out[:, column] += np.bincount(flat, minlength=len(out),
-                                              weights=np.repeat(weighted_mean[:, column], 3))
+            weighted_mean = values[cells].mean(axis=1) * area / 3.0
+            out += np.bincount(cells.ravel(), weights=np.repeat(weighted_mean, 3),
+                               minlength=len(out))
 
         # sum_T |T|/3 mean_T(f) over the vertex's triangles, divided by its lumped mass
-        vector = self._sum_scalar if columns.shape[1] == 1 else self._sum_vector
-        average = self._vertex_sum(vector, accumulate).reshape(len(values), -1)
-        return (average / self.mass[:, None]).reshape(values.shape)
+        return self._vertex_sum(self._sum_scalar, accumulate) / self.mass
 
     def fitted_mean_curvature(self, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The mean curvature H = tr B at each vertex of its 1-ring quadric fit through
@@ -332,13 +326,9 @@ class VertexGeometry:
         Starts from the angle-weighted normals; each pass sums the least-squares moments
         of the owned cells across ranks and solves per vertex (fluidsurf.geometry).
         """
-        if self._sum_moments is None:
-            self._sum_moments = la.vector(self.index_map, bs=geometry.QUADRIC_MOMENT_COLUMNS)
         normals = self.vertex_normals("angle")
         for _ in range(passes):
-            moments = self._vertex_sum(
-                self._sum_moments, lambda out: geometry.accumulate_quadric_fit(
-                    self.x, self.owned_cells, normals, out))
+            moments = self._fit_moments(normals)
             normals = np.ascontiguousarray(geometry.fitted_normals_from_moments(normals, moments))
         return normals
 
